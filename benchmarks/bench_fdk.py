@@ -25,7 +25,7 @@ from cosim.implant import DESIGNS
 from cosim.implant.parametric import build_implant
 from cosim.msk.fdk import FdkSettings, fdk_trial, patellar_geometry
 from cosim.msk.generic_gait import generic_gait
-from cosim.msk.knee_cycle import compartment_centres, knee_cycle
+from cosim.msk.knee_cycle import compartment_centroids, knee_cycle
 from cosim.wear.synthetic import scarred_insert
 
 
@@ -33,7 +33,7 @@ def scarred(implant):
     """The implant with the 0.3 mm smooth medial wear scar (12 mm radius) of the sensitivity
     study (:func:`cosim.wear.synthetic.scarred_insert` on the medial compartment centre)."""
     ins = implant.insert
-    return implant.with_insert(scarred_insert(ins, compartment_centres(ins)[0]))
+    return implant.with_insert(scarred_insert(ins, compartment_centroids(ins)[0]))
 
 
 def patellofemoral_contact():

@@ -63,7 +63,7 @@ def _implant(design_name):
 def compare(design_name, element_size, percents, rows, figure):
     from cosim.contact import (
         ContactSettings,
-        compartment_centres,
+        contact_centres_z,
         evaluate_contact,
         iso14243_1_loading,
         solve_cycle,
@@ -78,7 +78,7 @@ def compare(design_name, element_size, percents, rows, figure):
     t_cycle = time.perf_counter() - t0
     fe_settings = FeSettings(element_size_m=element_size)
     grid = insert_grid(implant, fe_settings)
-    centres = compartment_centres(implant)
+    centres = contact_centres_z(implant)
     print(f"\n{design_name}: EF ISO 14243-1 cycle of {cycle.n_frames} frames in {t_cycle:.1f} s; "
           f"FE grid {grid.layer.n_nodes} nodes, {element_size * 1e3:g} mm hexahedra")
     head = (f"{'gait %':>6} {'backend':>7} {'force N':>8} {'med N':>7} {'lat N':>7} "

@@ -90,7 +90,7 @@ from cosim.implant.implant import Implant
 from cosim.implant.insert import LATERAL, MEDIAL
 
 __all__ = ["SOFT_TISSUE_SEED002", "SOFT_TISSUE_SEED003", "SoftTissue", "SoftTissueModel",
-           "StanmoreRig", "activity_loading", "axial_load_line", "compartment_centres",
+           "StanmoreRig", "activity_loading", "axial_load_line", "contact_centres_z",
            "displacement_control_loading", "force_control_loading", "iso14243_1_loading",
            "four_spring_wrench", "iso14243_3_loading", "loading_from_csv",
            "loading_from_knee_cycle", "read_waveforms_csv", "stanmore_soft_tissue"]
@@ -281,7 +281,7 @@ def _soft_tissue(value, rig: "StanmoreRig | None") -> SoftTissue | None:
             SoftTissueModel.NONE: None}[value]
 
 
-def compartment_centres(implant: Implant, pose: ArrayLike | None = None,
+def contact_centres_z(implant: Implant, pose: ArrayLike | None = None,
                         depth_m: float = 2e-5, settings: ContactSettings | None = None) -> Array:
     """Medial-lateral position z of the medial and lateral contact centres [m], (2,).
 
@@ -335,7 +335,7 @@ def axial_load_line(implant: Implant, medial_offset_m: float | None = None,
     if medial_fraction is not None:
         if not 0.0 <= medial_fraction <= 1.0:
             raise InputError(f"must be in [0, 1], got {medial_fraction}", "medial_fraction")
-        zc = compartment_centres(implant)
+        zc = contact_centres_z(implant)
         return float(medial_fraction * zc[MEDIAL] + (1 - medial_fraction) * zc[LATERAL])
     if medial_offset_m is None:
         width = np.ptp(implant.insert.vertices[:, 2])
@@ -601,7 +601,7 @@ def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant) -> KneeLoading:
     Flexion, anterior, internal and lateral follow ``cycle.pose``; superior and adduction are
     solved under the total compressive force ``F = F_m + F_l`` (or ``force_total_N`` where the
     split is zero) acting at the line ``z_F = (F_m z_m + F_l z_l) / (F_m + F_l)`` between the
-    compartment contact centres ``z_m, z_l`` at each frame's pose (:func:`compartment_centres`),
+    compartment contact centres ``z_m, z_l`` at each frame's pose (:func:`contact_centres_z`),
     which is the varus moment that reproduces the medial / lateral split about those centres.
     """
     pose = np.array(cycle.pose, dtype=float)
@@ -611,7 +611,7 @@ def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant) -> KneeLoading:
     total = np.where(split > 0, split, np.maximum(np.asarray(cycle.force_total_N, float), 0.0))
     if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(total))):
         raise InputError("pose and forces must be finite", f"KneeCycle({cycle.source})")
-    zc = np.array([compartment_centres(implant, q) for q in pose])  # (n, 2), per frame
+    zc = np.array([contact_centres_z(implant, q) for q in pose])  # (n, 2), per frame
     with np.errstate(invalid="ignore", divide="ignore"):
         z_line = np.where(split > 0, (fm * zc[:, MEDIAL] + fl * zc[:, LATERAL]) / split,
                           pose[:, LATERAL_DOF])

@@ -43,7 +43,7 @@ from cosim.msk.optimisation import (
 from cosim.msk.trial import GaitTrial
 
 __all__ = ["MskResult", "MskSettings", "analyse_trial", "axial_force_contributions",
-           "compartment_centres", "knee_cycle", "volume_weights",
+           "compartment_centroids", "knee_cycle", "volume_weights",
            "model_for_trial", "split_compartments"]
 
 log = logging.getLogger(__name__)
@@ -132,7 +132,7 @@ class MskResult:
         return np.linalg.norm(self.tibiofemoral_wrench[:, :3], axis=1)
 
 
-def compartment_centres(insert) -> NDArray[np.float64]:
+def compartment_centroids(insert) -> NDArray[np.float64]:
     """(2, 3) area centroids of the MEDIAL (row 0) and LATERAL (row 1) articular nodes [m]."""
     out = np.zeros((2, 3))
     for row, label in ((0, MEDIAL), (1, LATERAL)):
@@ -269,7 +269,7 @@ def knee_cycle(trial: GaitTrial, implant, settings: MskSettings = MskSettings())
         raise InputError(f"the trial's instrumented leg is {trial.side.value} but the implant "
                          f"is a {implant.side.value} knee", f"knee_cycle({trial.name!r})")
     neutral = np.asarray(implant.neutral_pose, dtype=float)
-    result = analyse_trial(trial, neutral, compartment_centres(implant.insert), settings)
+    result = analyse_trial(trial, neutral, compartment_centroids(implant.insert), settings)
     return KneeCycle(
         time_s=result.time_s, pose=result.pose, force_medial_N=result.force_medial_N,
         force_lateral_N=result.force_lateral_N, force_total_N=result.force_total_N,

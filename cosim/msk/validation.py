@@ -41,7 +41,7 @@ from cosim.msk.knee_cycle import (
     MskSettings,
     analyse_trial,
     axial_force_contributions,
-    compartment_centres,
+    compartment_centroids,
 )
 from cosim.msk.optimisation import MuscleModel, Recruitment, StaticOptimisationSettings
 from cosim.msk.osim import read_osim
@@ -134,7 +134,7 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
         raise InputError("the Grand Challenge PS data is not there (kneeloads/PS)",
                          str(data_dir))
     implant = build_implant(element_size=2e-3)
-    centres = compartment_centres(implant.insert)
+    centres = compartment_centroids(implant.insert)
     trials = {t: load_grand_challenge_trial(root, "PS", t) for t in
               MEASURED_TRIALS + BLIND_TRIALS}
     side = trials[MEASURED_TRIALS[0]].side

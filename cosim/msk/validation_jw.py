@@ -28,7 +28,7 @@ from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.implant.loading import load_implant
 from cosim.msk.grand_challenge import load_grand_challenge_trial
-from cosim.msk.knee_cycle import MskSettings, analyse_trial, compartment_centres
+from cosim.msk.knee_cycle import MskSettings, analyse_trial, compartment_centroids
 from cosim.msk.optimisation import Recruitment, StaticOptimisationSettings
 from cosim.msk.readers.contact_loads import read_contact_loads
 from cosim.msk.validation import pearson_r, rmse
@@ -83,7 +83,7 @@ def run_jw_validation(data_dir, trial: str = "og3", configurations=tuple(CONFIGU
                          str(data_dir))
     gait = load_grand_challenge_trial(root, "JW", trial)
     implant = jw_implant(root)
-    centres = compartment_centres(implant.insert)
+    centres = compartment_centroids(implant.insert)
     measured, _ = read_contact_loads(root / LOADS.format(trial=trial), gait.name)
     measured = measured.resampled(gait.gait_percent)
     bw = gait.body_weight_N

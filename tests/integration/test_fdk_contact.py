@@ -16,7 +16,7 @@ from cosim.msk.fdk import (
     passive_flexion,
 )
 from cosim.msk.generic_gait import generic_gait
-from cosim.msk.knee_cycle import compartment_centres, knee_cycle
+from cosim.msk.knee_cycle import compartment_centroids, knee_cycle
 from cosim.msk.model import GRAVITY_MPS2, build_model
 from cosim.wear.synthetic import scarred_insert
 
@@ -33,7 +33,7 @@ def _contact(implant):
 def _scarred(implant):
     """A smooth 0.3 mm medial wear scar."""
     return implant.with_insert(scarred_insert(implant.insert,
-                                              compartment_centres(implant.insert)[0]))
+                                              compartment_centroids(implant.insert)[0]))
 
 
 def test_passive_sweep_on_the_elastic_foundation(implant):

@@ -7,7 +7,7 @@ from cosim.core.frames import Side
 from cosim.implant.parametric import build_implant
 from cosim.msk.generic_gait import generic_gait
 from cosim.msk.grand_challenge import load_grand_challenge_trial
-from cosim.msk.knee_cycle import MskSettings, analyse_trial, compartment_centres, knee_cycle
+from cosim.msk.knee_cycle import MskSettings, analyse_trial, compartment_centroids, knee_cycle
 from cosim.msk.readers.etibia import read_etibia
 from cosim.msk.validation import pearson_r, rmse
 
@@ -40,7 +40,7 @@ def test_ps_ss1_against_etibia(data_dir, implant):
     0.5 BW of the measured."""
     trial = load_grand_challenge_trial(data_dir, "PS", "ss1")
     assert trial.side is Side.LEFT
-    res = analyse_trial(trial, implant.neutral_pose, compartment_centres(implant.insert),
+    res = analyse_trial(trial, implant.neutral_pose, compartment_centroids(implant.insert),
                         MskSettings())
     m = read_etibia(data_dir)[trial.name].resampled(trial.gait_percent)
     bw = trial.body_weight_N

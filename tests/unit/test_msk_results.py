@@ -6,7 +6,7 @@ import pytest
 from cosim.core.errors import InputError
 from cosim.implant.parametric import build_implant
 from cosim.msk.generic_gait import generic_gait
-from cosim.msk.knee_cycle import analyse_trial, compartment_centres, knee_cycle
+from cosim.msk.knee_cycle import analyse_trial, compartment_centroids, knee_cycle
 from cosim.msk.readers.opensim_files import write_cycle_files
 from cosim.msk.readers.storage import read_sto, write_storage
 
@@ -15,7 +15,7 @@ def test_knee_cycle_carries_muscle_forces_and_sto_round_trip(tmp_path):
     implant = build_implant(element_size=4e-3)
     trial = generic_gait(n_frames=21)
     cycle = knee_cycle(trial, implant)
-    res = analyse_trial(trial, implant.neutral_pose, compartment_centres(implant.insert))
+    res = analyse_trial(trial, implant.neutral_pose, compartment_centroids(implant.insert))
     assert tuple(cycle.muscle_forces_N) == res.muscle_names
     k = res.muscle_names.index("soleus")
     np.testing.assert_array_equal(cycle.muscle_forces_N["soleus"], res.muscle_force_N[:, k])

@@ -15,7 +15,7 @@ Model (Zhang et al., seed 000, contact boundary conditions):
   the superior translation and the adduction rotation are free; the total compressive force
   acts on the reference node and the moment of the medial / lateral split about it,
   ``M_x = Σ_c (z_c - z_ref) F_c``, with ``z_c`` the compartment contact centres
-  (``cosim.contact.compartment_centres``), on the rotation node.
+  (``cosim.contact.contact_centres_z``), on the rotation node.
 
 The FE nodal pressure (``FeSettings.pressure_source``: by default the penalty law at the
 deformed surface nodes, or CalculiX's ``CPRESS``) is interpolated linearly onto the insert's
@@ -189,7 +189,7 @@ def solve_fe_frame(implant: Implant, pose: ArrayLike, force_medial_N: float,
     settings : FE settings; label : names the frame in messages and the kept work directory.
     grid : a precomputed :func:`insert_grid` (reused across the frames of a cycle).
     centres_z : (2,) z of the medial and lateral contact centres [m]; None computes them with
-        ``cosim.contact.compartment_centres`` at this pose.
+        ``cosim.contact.contact_centres_z`` at this pose.
 
     Raises
     ------
@@ -204,9 +204,9 @@ def solve_fe_frame(implant: Implant, pose: ArrayLike, force_medial_N: float,
                          f"{f_med:g} N / {f_lat:g} N", label)
     grid = grid or insert_grid(implant, settings)
     if centres_z is None:
-        from cosim.contact.drivers import compartment_centres
+        from cosim.contact.drivers import contact_centres_z
 
-        centres_z = compartment_centres(implant, q)
+        centres_z = contact_centres_z(implant, q)
     centres_z = np.asarray(centres_z, float)
     m = pose_matrix(q)
     ref = m[:3, 3].copy()
@@ -330,9 +330,9 @@ def fe_contact_history(implant: Implant, cycle: KneeCycle, settings: FeSettings 
     if idx.size == 0 or idx.min() < 0 or idx.max() >= cycle.n_frames:
         raise InputError(f"frame indices must lie in [0, {cycle.n_frames})", "frames")
     grid = insert_grid(implant, settings)
-    from cosim.contact.drivers import compartment_centres
+    from cosim.contact.drivers import contact_centres_z
 
-    centres = compartment_centres(implant)
+    centres = contact_centres_z(implant)
     out = []
     for i in idx:
         label = f"frame_{i:03d}_t{cycle.time_s[i]:.3f}s"

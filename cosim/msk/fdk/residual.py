@@ -32,7 +32,7 @@ from cosim.msk.fdk.settings import (
     PatellofemoralContact,
     TibiofemoralContact,
 )
-from cosim.msk.knee_cycle import compartment_centres
+from cosim.msk.knee_cycle import compartment_centroids
 from cosim.msk.ligaments import PlacedLigaments, ligament_state
 from cosim.msk.model import (
     TIBIOFEMORAL_SIGN,
@@ -101,7 +101,7 @@ def joint_line_height(implant) -> float:
     """Height of the tibial articular surface below the flexion axis at the neutral pose [m]:
     the mean height of the compartment centres (area centroids of the articular nodes) in the
     insert frame less the neutral pose's superior offset (negative)."""
-    centres = compartment_centres(implant.insert)
+    centres = compartment_centroids(implant.insert)
     return float(centres[:, 1].mean() - np.asarray(implant.neutral_pose, dtype=float)[4])
 
 
