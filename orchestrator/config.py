@@ -22,14 +22,15 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from cosim.contact.settings import ContactLaw
 from cosim.core.errors import InputError
 from cosim.core.frames import POSE_DOFS
+from cosim.wear.settings import WearLaw
 from orchestrator.schedule import MAX_EPOCHS, n_epochs
 
 __all__ = [
     "Arm",
     "ContactConfig",
-    "ContactLawName",
     "ConvergenceConfig",
     "ImplantConfig",
     "ImplantSource",
@@ -43,7 +44,6 @@ __all__ = [
     "SubjectConfig",
     "TrialSource",
     "WearConfig",
-    "WearLawName",
     "config_differences",
     "describe_schema",
     "load_config",
@@ -101,17 +101,6 @@ class LabFrame(StrEnum):
 
     Y_UP = "y_up"  # OpenSim: y up (TRC files written for OpenSim)
     Z_UP = "z_up"  # z up (most C3D files)
-
-
-class ContactLawName(StrEnum):
-    LINEAR = "linear"  # p = K delta / h
-    LOG = "log"        # p = -K ln(1 - delta / h)
-
-
-class WearLawName(StrEnum):
-    ARCHARD = "archard"
-    ARCHARD_SARKAR = "archard_sarkar"
-    CROSS_SHEAR_AREA = "cross_shear_area"
 
 
 def _finite_values(v, path: str = ""):
@@ -352,8 +341,8 @@ class LoadConfig(_Section):
 class ContactConfig(_Section):
     """Elastic-foundation contact (seed 001 eq. 1)."""
 
-    law: ContactLawName = Field(ContactLawName.LINEAR, description="'linear' or 'log' elastic "
-                                "foundation.")
+    law: ContactLaw = Field(ContactLaw.LINEAR, description="Elastic-foundation law "
+                            "(cosim.contact.ContactLaw): 'linear' or 'log'.")
     elastic_modulus_Pa: float = Field(463e6, ge=1e6, le=1e12,
                                       description="UHMWPE Young's modulus [Pa], 1 MPa to 1 TPa.")
     poisson_ratio: float = Field(0.46, ge=0, lt=0.5, description="UHMWPE Poisson ratio [-].")
@@ -368,8 +357,9 @@ class ContactConfig(_Section):
 class WearConfig(_Section):
     """Wear law, constants and creep (seed 000 eqs. 2 and 4)."""
 
-    law: WearLawName = Field(WearLawName.CROSS_SHEAR_AREA,
-                             description="'archard', 'archard_sarkar' or 'cross_shear_area'.")
+    law: WearLaw = Field(WearLaw.CROSS_SHEAR_AREA,
+                         description="Wear law (cosim.wear.WearLaw): 'archard', "
+                                     "'archard_sarkar' or 'cross_shear_area'.")
     creep: bool = Field(True, description="Add creep (seed 000 eq. 4) to the surface update.")
     gait_frequency_Hz: float = Field(1.0, gt=0, le=10, description="Cycles per second, for the "
                                      "creep time [Hz].")

@@ -322,12 +322,12 @@ def build_stages(config: StudyConfig) -> Stages:
     """
     cc = config.contact
     contact_settings = _settings(contact.ContactSettings, {
-        "law": cc.law.value,
+        "law": cc.law,
         "elastic_modulus_Pa": cc.elastic_modulus_Pa, "poisson_ratio": cc.poisson_ratio,
         "friction_coefficient": cc.friction_coefficient, **cc.options}, "contact.options")
 
     wc = config.wear
-    wear_values = {"law": wc.law.value, "creep": wc.creep,
+    wear_values = {"law": wc.law, "creep": wc.creep,
                    "gait_frequency_Hz": wc.gait_frequency_Hz, **wc.options}
     wear_settings = _settings(wear.WearSettings, wear_values, "wear.options")
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from cosim.core.errors import InputError
+from cosim.wear import WearLaw
 from orchestrator.config import (
     Arm,
     LoadSource,
     StudyConfig,
-    WearLawName,
     config_differences,
     describe_schema,
     load_config,
@@ -21,7 +21,7 @@ def test_defaults_are_the_reference_study():
     c = parse_config("")
     assert c.arms == [Arm.COUPLED, Arm.FIXED]
     assert c.contact.elastic_modulus_Pa == 463e6 and c.contact.poisson_ratio == 0.46
-    assert c.wear.law is WearLawName.CROSS_SHEAR_AREA
+    assert c.wear.law is WearLaw.CROSS_SHEAR_AREA
     assert c.load.source is LoadSource.ISO14243_1
 
 

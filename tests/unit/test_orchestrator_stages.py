@@ -162,3 +162,21 @@ def test_free_patella_needs_the_fdk_knee_and_a_parametric_implant(tmp_path):
 
     with pytest.raises(InputError, match="free patella needs a parametric implant"):
         _load_source(parse_config(text), None, Side.RIGHT)
+
+
+def test_config_law_names_are_the_stage_enums():
+    """``contact.law`` and ``wear.law`` are typed with the stages' own enums: every member a
+    stage defines is a config value, and it reaches the stage's settings as that member."""
+    from cosim.contact import ContactLaw
+    from cosim.wear import WearLaw
+    from orchestrator.config import ContactConfig, WearConfig
+
+    assert ContactConfig.model_fields["law"].annotation is ContactLaw
+    assert WearConfig.model_fields["law"].annotation is WearLaw
+    for contact_law in ContactLaw:
+        for wear_law in WearLaw:
+            s = build_stages(parse_config(BASE + f"contact: {{law: {contact_law.value}}}\n"
+                                                 f"wear: {{law: {wear_law.value}}}\n"))
+            assert s.contact_settings.law is contact_law and s.wear_settings.law is wear_law
+    with pytest.raises(InputError, match="wear.law: Input should be 'archard'"):
+        parse_config("wear: {law: archard2}\n")
