@@ -33,7 +33,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from matplotlib.tri import LinearTriInterpolator, Triangulation
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import binary_dilation
 from scipy.spatial.transform import Rotation
@@ -87,6 +86,10 @@ class InsertGrid:
 
 
 def _surface_interpolator(points_xz: Array, triangles: NDArray, values: Array):
+    # matplotlib's triangle interpolation (no plotting): imported here so that importing the
+    # contact stage does not import matplotlib
+    from matplotlib.tri import LinearTriInterpolator, Triangulation
+
     tri = Triangulation(points_xz[:, 0], points_xz[:, 1], triangles)
     return LinearTriInterpolator(tri, values)
 
