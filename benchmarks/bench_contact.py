@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.contact import ContactSettings, evaluate_contact, iso14243_1_loading, solve_cycle
+from cosim.contact import (
+    ContactSettings,
+    Iso14243_1Options,
+    evaluate_contact,
+    iso14243_1_loading,
+    solve_cycle,
+)
 from cosim.contact.evaluate import contact_state, node_clusters
 from cosim.core.data_dir import find_data_dir
 from cosim.implant import DESIGNS, build_implant
@@ -43,7 +49,7 @@ def bench(name: str, implant, n_frames: int, repeat: int) -> dict:
                        repeat * 10)
     t_jac = best_time(lambda: contact_state(implant, pose, settings, jacobian=True,
                                             clusters=clusters), repeat * 10)
-    load = iso14243_1_loading(implant, n_frames=n_frames)
+    load = iso14243_1_loading(implant, Iso14243_1Options(n_frames=n_frames))
     out = {}
 
     def run():

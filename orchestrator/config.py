@@ -636,7 +636,24 @@ def parse_config(text: str, source: str = "<config>", base: Path | None = None) 
             raise InputError(f"invalid configuration: {lines[0]}") from None
         raise InputError(f"invalid configuration ({len(lines)} problems):\n  "
                          + "\n  ".join(lines)) from None
-    return _resolve_paths(config, base or Path.cwd())
+    config = _resolve_paths(config, base or Path.cwd())
+    _check_stage_options(config, text, source)
+    return config
+
+
+def _check_stage_options(config: StudyConfig, text: str, source: str) -> None:
+    """Build the stages' typed options once (``orchestrator.stages.stage_options``), so that a
+    bad option name or value is reported when the config is read: ``file:line: path: problem``."""
+    from orchestrator.stages import stage_options  # the stages import this module
+
+    try:
+        stage_options(config)
+    except InputError as exc:
+        path = exc.source or "(top level)"
+        message = str(exc).removeprefix(f"{exc.source}: ") if exc.source else str(exc)
+        line = _yaml_line(text, tuple(path.split(".")))
+        where = f"{source}:{line}" if line else source
+        raise InputError(f"invalid configuration: {where}: {path}: {message}") from None
 
 
 def load_config(path: str | Path) -> tuple[StudyConfig, str]:

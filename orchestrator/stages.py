@@ -1,9 +1,11 @@
 """The study's stages, built from a :class:`~orchestrator.config.StudyConfig`.
 
 This is the one place where configuration meets the stage libraries (``cosim.implant``,
-``cosim.msk``, ``cosim.contact``, ``cosim.wear``): config enums become the stages' enums, option
-dicts become settings dataclasses (unknown names rejected with the allowed ones), and the load
-source becomes one callable ``loads(implant) -> (KneeLoading, KneeCycle | None)``. With the
+``cosim.msk``, ``cosim.contact``, ``cosim.wear``): option mappings become the stages' settings
+dataclasses (:func:`stage_options`, by :mod:`orchestrator.options`; unknown names rejected with
+the allowed ones; also run when the config is read), and the load source of
+:data:`orchestrator.load_sources.LOAD_SOURCES` becomes one callable
+``loads(implant) -> (KneeLoading, KneeCycle | None)``. With the
 force-dependent-kinematics knee the msk stage gets the contact stage's ``InsertContact`` of the
 current implant, and the contact stage evaluates the pose the FDK solved
 (``equilibrium_loading``): the stages never import each other, the orchestrator joins them.
@@ -11,92 +13,45 @@ current implant, and the contact stage evaluates the pose the FDK solved
 
 import dataclasses
 import functools
-import inspect
 import logging
-import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
+from typing import Any, Protocol
 
 from cosim import contact, implant, wear
+from cosim.contact import ContactSettings
 from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
-from cosim.core.stage_data import KneeCycle, KneeLoading
-from cosim.msk.fdk import FdkSettings, equilibrium_loading, fdk_trial, patellar_geometry
+from cosim.core.stage_data import ContactHistory, Damage, KneeCycle, KneeLoading
+from cosim.implant.implant import Implant
+from cosim.implant.insert import Insert
+from cosim.msk.fdk import patellar_geometry
 from cosim.msk.generic_gait import generic_gait
 from cosim.msk.grand_challenge import load_grand_challenge_trial, load_opensim_trial
-from cosim.msk.knee_cycle import MskSettings, knee_cycle
 from cosim.msk.marker_trial import MarkerTrialFiles, load_marker_trial
 from cosim.msk.osim_muscles import subject_model_settings
+from cosim.wear import WearSettings
 from orchestrator.config import (
     ImplantSource,
-    KneeModel,
     LoadSource,
     PatellaModel,
     StudyConfig,
     TrialSource,
 )
+from orchestrator.load_sources import (
+    LOAD_SOURCES,
+    LoadSourceFn,
+    MskLoads,
+    SimulatorLoads,
+    load_options,
+)
+from orchestrator.options import options_from
 
-__all__ = ["LoadSourceFn", "Stages", "build_stages"]
+__all__ = ["ComputeDamage", "SolveCycle", "StageOptions", "Stages", "build_stages",
+           "stage_options"]
 
 log = logging.getLogger(__name__)
-
-LoadSourceFn = Callable[[object], tuple[KneeLoading, KneeCycle | None]]
-
-
-def _settings(cls, values: dict, source: str):
-    """``cls(**values)`` for a settings dataclass; unknown names listed with the allowed ones.
-
-    A string for an Enum-valued field becomes that Enum's member; a mapping for a field whose
-    default is a dataclass (nested constants) becomes that dataclass, checked the same way.
-    """
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - set(fields))
-    if unknown:
-        raise InputError(f"unknown setting(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(sorted(fields))}", source)
-    converted = {}
-    hints = _type_hints(cls)
-    for name, value in values.items():
-        f = fields[name]
-        _check_type(value, hints.get(name), f"{source}.{name}")
-        default = (f.default if f.default is not dataclasses.MISSING
-                   else f.default_factory() if f.default_factory is not dataclasses.MISSING
-                   else None)
-        if isinstance(default, Enum) and isinstance(value, str):
-            value = _enum_member(type(default), value, f"{source}.{name}")
-        elif dataclasses.is_dataclass(default) and isinstance(value, dict):
-            value = _settings(type(default), value, f"{source}.{name}")
-        converted[name] = value
-    try:
-        return cls(**converted)
-    except (TypeError, ValueError) as exc:
-        raise InputError(str(exc), source) from None
-
-
-#: plain field types whose option values are checked before the settings are built
-_PLAIN_TYPES = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}
-
-
-def _type_hints(cls) -> dict:
-    try:
-        return typing.get_type_hints(cls)
-    except (NameError, TypeError):  # unresolvable annotations: the constructor checks them
-        return {}
-
-
-def _check_type(value, hint, source: str) -> None:
-    """Refuse an option value of the wrong plain type (``max_iterations: 'many'``) by name; an
-    integer is a number, a boolean is neither."""
-    if hint not in _PLAIN_TYPES:
-        return
-    ok = (isinstance(value, bool) if hint is bool
-          else isinstance(value, int | float) and not isinstance(value, bool) if hint is float
-          else isinstance(value, hint) and not isinstance(value, bool) if hint is int
-          else isinstance(value, hint))
-    if not ok:
-        raise InputError(f"must be {_PLAIN_TYPES[hint]} (got {value!r})", source)
 
 
 def _replaced(obj, overrides: dict, source: str):
@@ -119,29 +74,19 @@ def _replaced(obj, overrides: dict, source: str):
         raise InputError(str(exc), source) from None
 
 
-def _enum_member(enum_cls, value: str, source: str):
-    """The member of a stage enum whose value or name matches the config value."""
-    for m in enum_cls:
-        if str(m.value).lower() == value.lower() or m.name.lower() == value.lower():
-            return m
-    raise InputError(f"{value!r} is not one of {[m.value for m in enum_cls]}", source)
+class SolveCycle(Protocol):
+    """The contact stage: ``solve_cycle(implant, loading, settings) -> (KneeCycle, history)``."""
+
+    def __call__(self, implant: Implant, loading: KneeLoading, settings: ContactSettings
+                 ) -> tuple[KneeCycle, ContactHistory]: ...
 
 
-def _call(fn, available: dict, options: dict, source: str):
-    """Call ``fn`` with the ``options`` (checked against its signature) and those of the
-    ``available`` context values (implant, n_frames, ...) its signature accepts."""
-    sig = inspect.signature(fn)
-    params = sig.parameters
-    takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    unknown = [k for k in options if k not in params and not takes_kwargs]
-    if unknown:
-        allowed = [k for k, p in params.items() if p.kind in (p.POSITIONAL_OR_KEYWORD,
-                                                                p.KEYWORD_ONLY)]
-        raise InputError(f"unknown option(s) {', '.join(unknown)} of {fn.__name__}; allowed: "
-                         f"{', '.join(allowed)}", source)
-    kwargs = {k: v for k, v in available.items() if k in params and k not in options}
-    kwargs.update(options)
-    return fn(**kwargs)
+class ComputeDamage(Protocol):
+    """The wear stage: the damage of the cycles from ``cycles_start`` to ``cycles_end``."""
+
+    def __call__(self, insert: Insert, history: ContactHistory, cycles_start: float,
+                 cycles_end: float, settings: WearSettings, creep_depth_before_m: Any = None
+                 ) -> Damage: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,13 +106,46 @@ class Stages:
     wear_settings : the wear stage's settings.
     """
 
-    implant: object
+    implant: Implant
     loads: LoadSourceFn
-    solve_cycle: Callable
-    contact_settings: object
-    compute_damage: Callable
-    worn: Callable
-    wear_settings: object
+    solve_cycle: SolveCycle
+    contact_settings: ContactSettings
+    compute_damage: ComputeDamage
+    worn: Callable[[Insert, Damage], Insert]
+    wear_settings: WearSettings
+
+
+@dataclass(frozen=True)
+class StageOptions:
+    """The typed settings of a study's stages (the config's option mappings, checked).
+
+    contact, wear : the contact and wear stages' settings.
+    load : the load source's options (``LOAD_SOURCES[config.load.source].options_type``, or
+        :class:`~orchestrator.load_sources.MskOptions`).
+    """
+
+    contact: ContactSettings
+    wear: WearSettings
+    load: Any
+
+
+def stage_options(config: StudyConfig, subject_model: dict | None = None) -> StageOptions:
+    """Every option mapping of ``config`` as the stages' typed settings.
+
+    Raises
+    ------
+    InputError : ``source`` the dotted config path of the bad value.
+    """
+    cc = config.contact
+    contact_settings = options_from(ContactSettings, {
+        "law": cc.law,
+        "elastic_modulus_Pa": cc.elastic_modulus_Pa, "poisson_ratio": cc.poisson_ratio,
+        "friction_coefficient": cc.friction_coefficient, **cc.options}, "contact.options")
+    wc = config.wear
+    wear_settings = options_from(WearSettings, {
+        "law": wc.law, "creep": wc.creep, "gait_frequency_Hz": wc.gait_frequency_Hz,
+        **wc.options}, "wear.options")
+    return StageOptions(contact_settings, wear_settings, load_options(config, subject_model))
 
 
 def _implant(config: StudyConfig):
@@ -193,11 +171,11 @@ def _implant(config: StudyConfig):
     for name, path in [*paths.items(), *(("articular_paths", p) for p in articular)]:
         if not path.exists():
             raise InputError("file not found", f"implant.{name}: {path}")
-    loaded = _call(implant.load_implant, {"element_size": c.element_size_m},
-                   {**paths, "units": c.file_units, "side": None if c.side == "auto" else side,
-                    "frames": c.frames, "articular_paths": articular or None,
-                    "femoral_transform": c.femoral_transform,
-                    "insert_transform": c.insert_transform}, "implant")
+    loaded = implant.load_implant(**paths, units=c.file_units,
+                                  side=None if c.side == "auto" else side, frames=c.frames,
+                                  articular_paths=articular or None,
+                                  femoral_transform=c.femoral_transform,
+                                  insert_transform=c.insert_transform)
     if c.knee_side is not None and Side(c.knee_side) is not loaded.side:
         loaded = dataclasses.replace(loaded, side=Side(c.knee_side))  # the mirror-image design
     return loaded
@@ -207,17 +185,14 @@ def _trial(config: StudyConfig, side: Side):
     """The gait trial of the patient's knee ``side`` (the implant's, after knee_side)."""
     s = config.subject
     if s.trial_source is TrialSource.GENERIC:
-        return _call(generic_gait, {"side": side},
-                     {"body_mass_kg": s.body_mass_kg, "n_frames": s.n_frames}, "subject")
+        return generic_gait(s.body_mass_kg, s.n_frames, side)
     if s.trial_source is TrialSource.OPENSIM:
         return _opensim_trial(s, side)
     root = find_data_dir(s.data_dir)
     if root is None or not root.is_dir():
         raise InputError("no data directory: set subject.data_dir, --data-dir or COSIM_DATA_DIR",
                          "subject.data_dir")
-    trial = _call(load_grand_challenge_trial, {},
-                  {"data_dir": root, "subject": s.subject, "trial": s.trial,
-                   "n_frames": s.n_frames}, "subject")
+    trial = load_grand_challenge_trial(root, s.subject, s.trial, s.n_frames)
     if trial.side is not side:
         raise InputError(f"subject {s.subject}'s instrumented knee is {trial.side.value}, the "
                          f"implant's is {side.value}; set implant.side (or implant.knee_side for "
@@ -256,61 +231,18 @@ def _patellofemoral(config: StudyConfig, contact_settings):
                              settings=contact_settings)
 
 
-def _load_source(config: StudyConfig, contact_settings, side: Side) -> LoadSourceFn:
+def _load_source(config: StudyConfig, contact_settings: ContactSettings,
+                 side: Side) -> LoadSourceFn:
     c = config.load
-    options = dict(c.driver_options)
-    femoral_alignment, insert_alignment = config.implant.alignment_vectors()
-    aligned = any(femoral_alignment) or any(insert_alignment)
-    for name in ("femoral_alignment", "insert_alignment"):
-        if name in options:
-            raise InputError(f"give the component alignment as implant.{name}",
-                             f"load.driver_options.{name}")
     if c.source is LoadSource.MSK:
-        options.update(femoral_alignment=femoral_alignment, insert_alignment=insert_alignment)
-        if config.subject.model is not None:  # muscles and geometry of the subject's model
-            subject_model = subject_model_settings(config.subject.model, side)
-            options = {**subject_model, **options}
-        msk_settings = _settings(MskSettings, options, "load.driver_options")
-        fdk_settings = (_settings(FdkSettings, c.fdk_options, "load.fdk_options")
-                        if c.knee is KneeModel.FDK else None)
-        trial = _trial(config, side)
-        patellofemoral = _patellofemoral(config, contact_settings)
-
-        def msk_loads(current):
-            if fdk_settings is None:
-                cycle = knee_cycle(trial, current, msk_settings)
-                return contact.loading_from_knee_cycle(cycle, current), cycle
-            # the FDK's equilibrium is the contact stage's input: evaluated, not solved again
-            knee_contact = contact.InsertContact(current, contact_settings)
-            result = fdk_trial(trial, current, knee_contact, fdk_settings, msk_settings,
-                               patellofemoral=patellofemoral)
-            return equilibrium_loading(result), result.knee_cycle()
-
-        return msk_loads
-
-    driver_name = {LoadSource.ISO14243_1: "iso14243_1_loading",
-                   LoadSource.ISO14243_3: "iso14243_3_loading",
-                   LoadSource.ACTIVITY: "activity_loading",
-                   LoadSource.CSV: "loading_from_csv"}[c.source]
-    driver = getattr(contact, driver_name)
-    context = {"n_frames": c.n_frames}
-    if aligned:
-        if "femoral_alignment" not in inspect.signature(driver).parameters:
-            raise InputError(f"load source {c.source.value!r} does not take a component "
-                             "alignment (force-controlled simulator drivers and msk do)",
-                             "implant.femoral_alignment / insert_alignment")
-        context.update(femoral_alignment=femoral_alignment, insert_alignment=insert_alignment)
-    if c.source is LoadSource.ACTIVITY:
-        options.setdefault("name", c.activity)
-    if c.source is LoadSource.CSV:
-        if not c.csv_path.exists():
-            raise InputError("file not found", f"load.csv_path: {c.csv_path}")
-        options.setdefault("path", c.csv_path)
-
-    def driver_loads(current):
-        return _call(driver, {**context, "implant": current}, options, "load.driver_options"), None
-
-    return driver_loads
+        subject_model = (subject_model_settings(config.subject.model, side)
+                         if config.subject.model is not None else None)
+        options = load_options(config, subject_model)  # the subject model's muscles, geometry
+        return MskLoads(options, _trial(config, side), contact_settings,
+                        _patellofemoral(config, contact_settings))
+    if c.source is LoadSource.CSV and not c.csv_path.exists():
+        raise InputError("file not found", f"load.csv_path: {c.csv_path}")
+    return SimulatorLoads(LOAD_SOURCES[c.source].driver, load_options(config))
 
 
 def build_stages(config: StudyConfig) -> Stages:
@@ -320,24 +252,14 @@ def build_stages(config: StudyConfig) -> Stages:
     ------
     InputError : an option name or value is not accepted by its stage.
     """
-    cc = config.contact
-    contact_settings = _settings(contact.ContactSettings, {
-        "law": cc.law,
-        "elastic_modulus_Pa": cc.elastic_modulus_Pa, "poisson_ratio": cc.poisson_ratio,
-        "friction_coefficient": cc.friction_coefficient, **cc.options}, "contact.options")
-
-    wc = config.wear
-    wear_values = {"law": wc.law, "creep": wc.creep,
-                   "gait_frequency_Hz": wc.gait_frequency_Hz, **wc.options}
-    wear_settings = _settings(wear.WearSettings, wear_values, "wear.options")
-
+    options = stage_options(config)
     knee = _implant(config)
     return Stages(
         implant=knee,
-        loads=_load_source(config, contact_settings, knee.side),
+        loads=_load_source(config, options.contact, knee.side),
         solve_cycle=contact.solve_cycle,
-        contact_settings=contact_settings,
+        contact_settings=options.contact,
         compute_damage=wear.compute_damage,
         worn=wear.worn,
-        wear_settings=wear_settings,
+        wear_settings=options.wear,
     )

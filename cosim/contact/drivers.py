@@ -65,7 +65,6 @@ insert frame):
 
 import csv
 import logging
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from enum import Enum
 from pathlib import Path
@@ -89,7 +88,9 @@ from cosim.implant.alignment import alignment_vector, placed_implant
 from cosim.implant.implant import Implant
 from cosim.implant.insert import LATERAL, MEDIAL
 
-__all__ = ["SOFT_TISSUE_SEED002", "SOFT_TISSUE_SEED003", "SoftTissue", "SoftTissueModel",
+__all__ = ["ALIGNED", "SOFT_TISSUE_SEED002", "SOFT_TISSUE_SEED003", "ActivityOptions",
+           "AxialLoadOptions", "CsvOptions", "ForceControlOptions", "Iso14243_1Options",
+           "Iso14243_3Options", "SoftTissue", "SoftTissueModel",
            "StanmoreRig", "activity_loading", "axial_load_line", "contact_centres_z",
            "displacement_control_loading", "force_control_loading", "iso14243_1_loading",
            "four_spring_wrench", "iso14243_3_loading", "loading_from_csv",
@@ -212,7 +213,8 @@ class StanmoreRig:
     spring_offset_m : ML position ΔML of the spring fixation from the IE axis [m]; seed 004:
         28.7 mm.
 
-    A config gives it as ``load.driver_options.rig: {name: value}`` (SI units).
+    A config gives it as ``load.driver_options.rig: {name: value}`` (SI units; read by the
+    orchestrator).
     """
 
     fe_axis_anterior_m: float = 0.0
@@ -228,20 +230,6 @@ class StanmoreRig:
             if not isinstance(v, int | float) or not np.isfinite(v):
                 raise InputError(f"must be a finite number, got {v!r}", f"rig.{f.name}")
         stanmore_soft_tissue(self.spring_stiffness_N_per_m, self.spring_offset_m)  # checks
-
-    @classmethod
-    def of(cls, value: "StanmoreRig | Mapping[str, float] | None") -> "StanmoreRig | None":
-        """A rig from itself, a mapping of its field names (a config), or None."""
-        if value is None or isinstance(value, StanmoreRig):
-            return value
-        if not isinstance(value, Mapping):
-            raise InputError(f"must be a mapping of rig settings, got {value!r}", "rig")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(value) - names)
-        if unknown:
-            raise InputError(f"unknown setting(s) {', '.join(unknown)}; allowed: "
-                             f"{', '.join(sorted(names))}", "rig")
-        return cls(**{k: float(v) for k, v in value.items()})
 
     def soft_tissue(self) -> SoftTissue:
         """The four springs as AP / IE stiffness (:func:`stanmore_soft_tissue`)."""
@@ -262,23 +250,90 @@ class StanmoreRig:
         return m
 
 
-def _soft_tissue(value, rig: "StanmoreRig | None") -> SoftTissue | None:
-    """A SoftTissue from a driver's ``soft_tissue`` option (object, name or None)."""
-    if value is None or isinstance(value, SoftTissue):
+def _soft_tissue(value: "SoftTissue | SoftTissueModel", rig: "StanmoreRig | None"
+                 ) -> SoftTissue | None:
+    """The restraint of a driver's ``soft_tissue`` option: itself, or the named one (the
+    Stanmore springs of ``rig``, or of the default rig)."""
+    if isinstance(value, SoftTissue):
         return value
-    if isinstance(value, str):
-        try:
-            value = SoftTissueModel(value.lower())
-        except ValueError:
-            raise InputError(f"{value!r} is not one of {[m.value for m in SoftTissueModel]}",
-                             "soft_tissue") from None
-    if not isinstance(value, SoftTissueModel):
-        raise InputError(f"must be a SoftTissue or a name, got {value!r}", "soft_tissue")
     if value is SoftTissueModel.STANMORE:
         return (rig or StanmoreRig()).soft_tissue()
     return {SoftTissueModel.SEED003: SOFT_TISSUE_SEED003,
             SoftTissueModel.SEED002: SOFT_TISSUE_SEED002,
             SoftTissueModel.NONE: None}[value]
+
+
+ALIGNED = (0.0,) * 6
+"""A component in its nominal place: the zero alignment 6-vector (``POSE_DOFS`` order)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxialLoadOptions:
+    """Options of every simulator driver (config ``load.driver_options``, SI units).
+
+    cycle_time_s : cycle period [s].
+    medial_offset_m, medial_fraction : medial offset of the axial load (see
+        :func:`axial_load_line`; default 7 % of the insert width).
+    """
+
+    cycle_time_s: float = 1.0
+    medial_offset_m: float | None = None
+    medial_fraction: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ForceControlOptions(AxialLoadOptions):
+    """Options of force control (:func:`force_control_loading`).
+
+    soft_tissue : AP / IE restraint, a :class:`SoftTissue` or a :class:`SoftTissueModel`
+        (default seed 003 / ISO values; ``STANMORE``: the four springs of ``rig``).
+    rig : a Stanmore-type rig (:class:`StanmoreRig`); None: the components' own frames.
+    femoral_alignment, insert_alignment : (6,) component alignment in ``POSE_DOFS`` order
+        [rad, m] (given by the study's ``implant`` section); without a rig the axes pass
+        through the component origins.
+    """
+
+    soft_tissue: SoftTissue | SoftTissueModel = SoftTissueModel.SEED003
+    rig: StanmoreRig | None = None
+    femoral_alignment: tuple[float, ...] = ALIGNED
+    insert_alignment: tuple[float, ...] = ALIGNED
+
+
+@dataclass(frozen=True, kw_only=True)
+class Iso14243_1Options(ForceControlOptions):
+    """Options of :func:`iso14243_1_loading`: n_frames over the cycle (101 = 0..100 %),
+    peak_axial_N the peak of the axial force curve [N]; the others of
+    :class:`ForceControlOptions`."""
+
+    n_frames: int = 101
+    peak_axial_N: float = 2600.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Iso14243_3Options(AxialLoadOptions):
+    """Options of :func:`iso14243_3_loading`: n_frames, peak_axial_N as
+    :class:`Iso14243_1Options`; the others of :class:`AxialLoadOptions`."""
+
+    n_frames: int = 101
+    peak_axial_N: float = 2600.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActivityOptions(ForceControlOptions):
+    """Options of :func:`activity_loading`: the activity, n_frames, body_mass_kg (scales the
+    authored forces in body weights) [kg]; the others of :class:`ForceControlOptions`."""
+
+    activity: Activity = Activity.GAIT
+    n_frames: int = 101
+    body_mass_kg: float = 75.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class CsvOptions(ForceControlOptions):
+    """Options of :func:`loading_from_csv`: the table's path; the others of
+    :class:`ForceControlOptions` (the rig and alignment for force-control tables only)."""
+
+    path: Path
 
 
 def contact_centres_z(implant: Implant, pose: ArrayLike | None = None,
@@ -378,9 +433,8 @@ def _rotation_axes(pose: Array) -> Array:
     return omega
 
 
-def _rig_setup(implant: Implant, rig, femoral_alignment, insert_alignment):
+def _rig_setup(implant: Implant, rig: StanmoreRig | None, femoral_alignment, insert_alignment):
     """(rig, placed implant, spring neutral, tray_M_insert, carriage_M_femoral) or Nones."""
-    rig = StanmoreRig.of(rig)
     fa = alignment_vector(femoral_alignment, "femoral_alignment")
     ia = alignment_vector(insert_alignment, "insert_alignment")
     if rig is None and not (fa.any() or ia.any()):
@@ -393,34 +447,24 @@ def _rig_setup(implant: Implant, rig, femoral_alignment, insert_alignment):
     return rig, placed, nominal, t_m_i, f_m_c
 
 
-def force_control_loading(implant: Implant, w: Waveforms, *, cycle_time_s: float = 1.0,
-                          medial_offset_m: float | None = None,
-                          medial_fraction: float | None = None,
-                          soft_tissue: SoftTissue | SoftTissueModel | str | None
-                          = SOFT_TISSUE_SEED003,
-                          source: str = "iso14243-1",
-                          rig: "StanmoreRig | Mapping[str, float] | None" = None,
-                          femoral_alignment: ArrayLike | Mapping[str, float] | None = None,
-                          insert_alignment: ArrayLike | Mapping[str, float] | None = None
-                          ) -> KneeLoading:
+def force_control_loading(implant: Implant, w: Waveforms,
+                          options: ForceControlOptions = ForceControlOptions(),
+                          source: str = "iso14243-1") -> KneeLoading:
     """ISO 14243-1-style force control from any :class:`Waveforms` (see module doc).
 
-    ``soft_tissue`` is a :class:`SoftTissue`, a :class:`SoftTissueModel` (or its name:
-    ``"seed003"``, ``"seed002"``, ``"stanmore"``, ``"none"``) or None. With ``rig`` (a
-    :class:`StanmoreRig` or a mapping of its fields) or a non-zero ``femoral_alignment`` /
-    ``insert_alignment`` (6-vectors in ``POSE_DOFS`` order or mappings by DOF name [rad, m];
-    without a rig the axes pass through the component origins) the loading is expressed in the
-    simulator frames (module doc, "Simulator frames"); without them the result is exactly the
-    loading of the components in their own frames.
+    With ``options.rig`` or a non-zero ``options.femoral_alignment`` / ``insert_alignment``
+    the loading is expressed in the simulator frames (module doc, "Simulator frames"); without
+    them the result is exactly the loading of the components in their own frames.
     """
     n = len(w.gait_percent)
-    rig_obj, placed, nominal, t_m_i, f_m_c = _rig_setup(implant, rig, femoral_alignment,
-                                                         insert_alignment)
-    springs = _soft_tissue(soft_tissue, rig_obj)
+    o = options
+    rig_obj, placed, nominal, t_m_i, f_m_c = _rig_setup(implant, o.rig, o.femoral_alignment,
+                                                         o.insert_alignment)
+    springs = _soft_tissue(o.soft_tissue, rig_obj)
     neutral = np.asarray(placed.neutral_pose, dtype=float)
     pose = np.tile(neutral, (n, 1))
     pose[:, FLEXION] = w.flexion_rad
-    z_line = np.full(n, axial_load_line(placed, medial_offset_m, medial_fraction))
+    z_line = np.full(n, axial_load_line(placed, o.medial_offset_m, o.medial_fraction))
     gen = np.zeros((n, 6))
     gen[:, ADDUCTION], gen[:, SUPERIOR] = _axial_generalised(pose, w.axial_force_N, z_line)
     gen[:, ANTERIOR] = -w.ap_force_N
@@ -437,13 +481,12 @@ def force_control_loading(implant: Implant, w: Waveforms, *, cycle_time_s: float
     k, dz, q0 = _springs(springs, neutral if nominal is None else nominal)
     prescribed = np.zeros(6, dtype=bool)
     prescribed[FLEXION] = True
-    return KneeLoading(_time(w, cycle_time_s), pose, prescribed, gen, k, dz, q0,
+    return KneeLoading(_time(w, o.cycle_time_s), pose, prescribed, gen, k, dz, q0,
                        source if t_m_i is None else f"{source}+rig", t_m_i, f_m_c)
 
 
-def displacement_control_loading(implant: Implant, w: Waveforms, *, cycle_time_s: float = 1.0,
-                                 medial_offset_m: float | None = None,
-                                 medial_fraction: float | None = None,
+def displacement_control_loading(implant: Implant, w: Waveforms,
+                                 options: AxialLoadOptions = AxialLoadOptions(),
                                  source: str = "iso14243-3") -> KneeLoading:
     """ISO 14243-3-style displacement control from any :class:`Waveforms` (module doc)."""
     n = len(w.gait_percent)
@@ -452,75 +495,42 @@ def displacement_control_loading(implant: Implant, w: Waveforms, *, cycle_time_s
     pose[:, FLEXION] = w.flexion_rad
     pose[:, ANTERIOR] = neutral[ANTERIOR] - w.ap_displacement_m
     pose[:, INTERNAL] = neutral[INTERNAL] + w.ie_rotation_rad
-    z_line = np.full(n, axial_load_line(implant, medial_offset_m, medial_fraction))
+    z_line = np.full(n, axial_load_line(implant, options.medial_offset_m,
+                                        options.medial_fraction))
     gen = np.zeros((n, 6))
     gen[:, ADDUCTION], gen[:, SUPERIOR] = _axial_generalised(pose, w.axial_force_N, z_line)
     prescribed = np.zeros(6, dtype=bool)
     prescribed[[FLEXION, INTERNAL, ANTERIOR]] = True
-    return KneeLoading(_time(w, cycle_time_s), pose, prescribed, gen, source=source)
+    return KneeLoading(_time(w, options.cycle_time_s), pose, prescribed, gen, source=source)
 
 
-def iso14243_1_loading(implant: Implant, *, n_frames: int = 101, cycle_time_s: float = 1.0,
-                       peak_axial_N: float = 2600.0, medial_offset_m: float | None = None,
-                       medial_fraction: float | None = None,
-                       soft_tissue: SoftTissue | SoftTissueModel | str | None
-                       = SOFT_TISSUE_SEED003,
-                       rig: "StanmoreRig | Mapping[str, float] | None" = None,
-                       femoral_alignment: ArrayLike | Mapping[str, float] | None = None,
-                       insert_alignment: ArrayLike | Mapping[str, float] | None = None
+def iso14243_1_loading(implant: Implant, options: Iso14243_1Options = Iso14243_1Options()
                        ) -> KneeLoading:
     """Force-controlled gait with the approximate ISO 14243-1 waveforms.
 
-    Parameters
-    ----------
-    implant : gives the neutral pose (spring centres, initial guess) and the load line.
-    n_frames : frames over the cycle (101 = 0..100 %); cycle_time_s : cycle period [s].
-    peak_axial_N : peak of the axial force curve [N].
-    medial_offset_m, medial_fraction : medial offset of the axial load (see
-        :func:`axial_load_line`; default 7 % of the insert width).
-    soft_tissue : AP / IE restraint (default seed 003 / ISO values; a name of
-        :class:`SoftTissueModel`, e.g. ``"stanmore"``; None: no springs).
-    rig, femoral_alignment, insert_alignment : a Stanmore-type rig and the components'
-        alignment (:func:`force_control_loading`; default none: the components' own frames).
+    ``implant`` gives the neutral pose (spring centres, initial guess) and the load line;
+    ``options`` (:class:`Iso14243_1Options`) the frames, peak axial force, load offset,
+    restraint, rig and alignment (:func:`force_control_loading`).
     """
-    return force_control_loading(implant, iso14243_1_waveforms(n_frames, peak_axial_N),
-                                 cycle_time_s=cycle_time_s, medial_offset_m=medial_offset_m,
-                                 medial_fraction=medial_fraction, soft_tissue=soft_tissue,
-                                 rig=rig, femoral_alignment=femoral_alignment,
-                                 insert_alignment=insert_alignment)
+    return force_control_loading(implant, iso14243_1_waveforms(options.n_frames,
+                                                               options.peak_axial_N), options)
 
 
-def iso14243_3_loading(implant: Implant, *, n_frames: int = 101, cycle_time_s: float = 1.0,
-                       peak_axial_N: float = 2600.0, medial_offset_m: float | None = None,
-                       medial_fraction: float | None = None) -> KneeLoading:
+def iso14243_3_loading(implant: Implant, options: Iso14243_3Options = Iso14243_3Options()
+                       ) -> KneeLoading:
     """Displacement-controlled gait with the approximate ISO 14243-3 waveforms (flexion, AP and
     IE prescribed; axial force applied with its medial offset; VV, superior and ML free)."""
-    return displacement_control_loading(implant, iso14243_3_waveforms(n_frames, peak_axial_N),
-                                        cycle_time_s=cycle_time_s,
-                                        medial_offset_m=medial_offset_m,
-                                        medial_fraction=medial_fraction)
+    return displacement_control_loading(
+        implant, iso14243_3_waveforms(options.n_frames, options.peak_axial_N), options)
 
 
-def activity_loading(name: Activity | str, implant: Implant, *, n_frames: int = 101,
-                     cycle_time_s: float = 1.0, body_mass_kg: float = 75.0,
-                     medial_offset_m: float | None = None,
-                     medial_fraction: float | None = None,
-                     soft_tissue: SoftTissue | SoftTissueModel | str | None
-                     = SOFT_TISSUE_SEED003,
-                     rig: "StanmoreRig | Mapping[str, float] | None" = None,
-                     femoral_alignment: ArrayLike | Mapping[str, float] | None = None,
-                     insert_alignment: ArrayLike | Mapping[str, float] | None = None
+def activity_loading(implant: Implant, options: ActivityOptions = ActivityOptions()
                      ) -> KneeLoading:
-    """Force-controlled activity (``"gait"``, ``"stair_ascent"``, ``"stair_descent"``,
-    ``"squat"``) with the approximate waveforms of :mod:`cosim.contact.waveforms`; rig and
-    alignment as in :func:`force_control_loading`."""
-    w = activity_waveforms(name, n_frames, body_mass_kg)
-    act = Activity(name) if isinstance(name, str) else name
-    return force_control_loading(implant, w, cycle_time_s=cycle_time_s,
-                                 medial_offset_m=medial_offset_m,
-                                 medial_fraction=medial_fraction, soft_tissue=soft_tissue,
-                                 source=act.value, rig=rig, femoral_alignment=femoral_alignment,
-                                 insert_alignment=insert_alignment)
+    """Force-controlled activity (``options.activity``: gait, stair ascent, stair descent,
+    squat) with the approximate waveforms of :mod:`cosim.contact.waveforms`; rig and alignment
+    as in :func:`force_control_loading`."""
+    w = activity_waveforms(options.activity, options.n_frames, options.body_mass_kg)
+    return force_control_loading(implant, w, options, source=options.activity.value)
 
 
 _FORCE_COLUMNS = ("flexion_deg", "axial_force_N", "ap_force_N", "ie_torque_Nm")
@@ -567,32 +577,20 @@ def read_waveforms_csv(path: str | Path) -> Waveforms:
         np.radians(col["ie_rotation_deg"]) if disp else zeros, name=str(path))
 
 
-def loading_from_csv(path: str | Path, implant: Implant, *, cycle_time_s: float = 1.0,
-                     medial_offset_m: float | None = None, medial_fraction: float | None = None,
-                     soft_tissue: SoftTissue | SoftTissueModel | str | None = SOFT_TISSUE_SEED003,
-                     rig: "StanmoreRig | Mapping[str, float] | None" = None,
-                     femoral_alignment: ArrayLike | Mapping[str, float] | None = None,
-                     insert_alignment: ArrayLike | Mapping[str, float] | None = None
-                     ) -> KneeLoading:
-    """:class:`KneeLoading` from a CSV table (:func:`read_waveforms_csv`): displacement control
-    when the table has displacement columns, force control otherwise (with the rig and
-    alignment of :func:`force_control_loading`; refused for displacement control)."""
+def loading_from_csv(implant: Implant, options: CsvOptions) -> KneeLoading:
+    """:class:`KneeLoading` from the CSV table ``options.path`` (:func:`read_waveforms_csv`):
+    displacement control when the table has displacement columns, force control otherwise (with
+    the rig and alignment of :func:`force_control_loading`; refused for displacement control)."""
+    path = Path(options.path)
     w = read_waveforms_csv(path)
+    source = f"csv:{path.name}"
     if np.any(w.ap_displacement_m) or np.any(w.ie_rotation_rad):
-        if rig is not None or alignment_vector(femoral_alignment).any() or \
-                alignment_vector(insert_alignment).any():
+        if options.rig is not None or np.any(options.femoral_alignment) or \
+                np.any(options.insert_alignment):
             raise InputError("rig and component alignment apply to force control only",
                              str(path))
-        return displacement_control_loading(implant, w, cycle_time_s=cycle_time_s,
-                                            medial_offset_m=medial_offset_m,
-                                            medial_fraction=medial_fraction,
-                                            source=f"csv:{Path(path).name}")
-    return force_control_loading(implant, w, cycle_time_s=cycle_time_s,
-                                 medial_offset_m=medial_offset_m,
-                                 medial_fraction=medial_fraction, soft_tissue=soft_tissue,
-                                 source=f"csv:{Path(path).name}", rig=rig,
-                                 femoral_alignment=femoral_alignment,
-                                 insert_alignment=insert_alignment)
+        return displacement_control_loading(implant, w, options, source=source)
+    return force_control_loading(implant, w, options, source=source)
 
 
 def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant) -> KneeLoading:

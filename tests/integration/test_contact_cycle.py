@@ -5,6 +5,7 @@ import pytest
 
 from cosim.contact import (
     ContactSettings,
+    Iso14243_3Options,
     evaluate_contact,
     iso14243_1_loading,
     iso14243_3_loading,
@@ -64,7 +65,7 @@ def test_history_shapes_and_physics(iso1, implant):
 
 
 def test_centred_load_on_symmetric_design_splits_evenly(implant):
-    load = iso14243_3_loading(implant, n_frames=11, medial_fraction=0.5)
+    load = iso14243_3_loading(implant, Iso14243_3Options(n_frames=11, medial_fraction=0.5))
     cycle, _ = solve_cycle(implant, load)
     loaded = cycle.converged & (cycle.force_total_N > 1000)
     assert loaded.sum() >= 3
@@ -75,7 +76,7 @@ def test_centred_load_on_symmetric_design_splits_evenly(implant):
 def test_uniformly_worn_insert_lowers_the_femur(implant):
     """Lowering every articular node by w moves the solved femur down by w (thickness changes
     by w/h, so the load carried at the same penetration changes only slightly)."""
-    load = iso14243_3_loading(implant, n_frames=5)
+    load = iso14243_3_loading(implant, Iso14243_3Options(n_frames=5))
     wear = 5e-5
     ins = implant.insert
     worn = implant.with_insert(ins.with_node_positions(ins.node_positions - [0, wear, 0]))
@@ -86,7 +87,7 @@ def test_uniformly_worn_insert_lowers_the_femur(implant):
 
 
 def test_unloaded_cycle_is_defined(implant):
-    base = iso14243_3_loading(implant, n_frames=5)
+    base = iso14243_3_loading(implant, Iso14243_3Options(n_frames=5))
     load = KneeLoading(base.time_s, base.pose, base.prescribed,
                        np.zeros_like(base.generalised_force), source="unloaded")
     cycle, history = solve_cycle(implant, load)

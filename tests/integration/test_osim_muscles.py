@@ -59,8 +59,6 @@ def test_unsupported_wrap_names_muscle_and_file(shared_file):
 def test_subject_model_from_a_study_config(tmp_path, shared_file):
     """``subject.model`` resolves from the config folder and reaches the msk settings: the
     study's model carries GC5's muscles and joint centres."""
-    import inspect
-
     from orchestrator.config import load_config
     from orchestrator.stages import build_stages
 
@@ -71,7 +69,7 @@ def test_subject_model_from_a_study_config(tmp_path, shared_file):
                  f"data_dir: {data}, model: {gc5}}}\nload: {{source: msk}}\n")
     config, _ = load_config(f)
     assert config.subject.model.resolve() == gc5.resolve()
-    settings = inspect.getclosurevars(build_stages(config).loads).nonlocals["msk_settings"]
+    settings = build_stages(config).loads.options.msk
     expected = subject_model_settings(gc5.resolve(), Side.LEFT)
     assert settings.osim_model_path == expected["osim_model_path"]
     assert settings.joint_locations_m == expected["joint_locations_m"]

@@ -67,7 +67,7 @@ def test_alignment_is_refused_where_the_load_source_cannot_take_it():
 
 def test_msk_path_gets_the_same_alignment(monkeypatch):
     """load.source msk: MskSettings.femoral_alignment / insert_alignment are the config's."""
-    import orchestrator.stages as stages_module
+    import orchestrator.load_sources as stages_module
 
     seen = []
 

@@ -9,6 +9,8 @@ import pytest
 from cosim.contact import ContactSettings, evaluate_contact, solve_cycle
 from cosim.contact.drivers import (
     SOFT_TISSUE_SEED003,
+    Iso14243_1Options,
+    SoftTissueModel,
     StanmoreRig,
     four_spring_wrench,
     iso14243_1_loading,
@@ -34,6 +36,10 @@ def settings():
     return ContactSettings()
 
 
+def _loading(implant, **options) -> KneeLoading:
+    return iso14243_1_loading(implant, Iso14243_1Options(n_frames=N, **options))
+
+
 def _same_loading(a: KneeLoading, b: KneeLoading):
     for f in dataclasses.fields(KneeLoading):
         va, vb = getattr(a, f.name), getattr(b, f.name)
@@ -44,18 +50,17 @@ def _same_loading(a: KneeLoading, b: KneeLoading):
 
 
 def test_zero_alignment_is_the_unplaced_loading(implant):
-    """Zero alignment (as None, zeros or empty mappings) gives exactly today's loading."""
-    base = iso14243_1_loading(implant, n_frames=N)
+    """Zero alignment (as tuples or arrays of zeros) gives exactly today's loading."""
+    base = _loading(implant)
     assert not base.placed
-    for fa, ia in ((None, None), ((0.0,) * 6, np.zeros(6)), ({}, {"flexion": 0.0})):
-        _same_loading(iso14243_1_loading(implant, n_frames=N, femoral_alignment=fa,
-                                         insert_alignment=ia), base)
+    for fa, ia in (((0.0,) * 6, np.zeros(6)), (np.zeros(6), (0.0,) * 6)):
+        _same_loading(_loading(implant, femoral_alignment=fa, insert_alignment=ia), base)
 
 
 def test_identity_placement_reproduces_the_solve(implant, settings):
     """A loading placed by identity transforms goes through the solver's placement path and
     must give the unplaced results (pose, pressures, forces, slip) to round-off."""
-    base = iso14243_1_loading(implant, n_frames=N, soft_tissue="stanmore")
+    base = _loading(implant, soft_tissue=SoftTissueModel.STANMORE)
     ident = dataclasses.replace(base, tray_M_insert=np.eye(4), carriage_M_femoral=np.eye(4))
     c0, h0 = solve_cycle(implant, base, settings)
     c1, h1 = solve_cycle(implant, ident, settings)
@@ -98,7 +103,7 @@ def test_moving_components_and_loads_together_changes_nothing(implant, settings)
     axis and a shift): the tray frame sees everything moved, yet the contact pressures, forces
     and the component pose in the insert frame are the same."""
     soft = dataclasses.replace(SOFT_TISSUE_SEED003, ap_stiffness_N_per_m=0.0)  # IE spring only
-    base = iso14243_1_loading(implant, n_frames=N, soft_tissue=soft)
+    base = _loading(implant, soft_tissue=soft)
     g = pose_matrix([0.0, 0.0, np.radians(4.0), 0.003, -0.002, 0.004])
     m = g @ pose_matrices(base.pose)
     pose_t = np.array([pose_from_matrix(x) for x in m])
@@ -150,17 +155,17 @@ def test_rig_loading_springs_neutral_and_ap_moment(implant):
     component starts off that neutral, and the AP force through an ML-offset IE axis adds the
     IE moment ω_internal · ((p - t) × f) of a force f = -F_ap e_x at p = (0, t_y, 0)."""
     rig = StanmoreRig(ie_axis_lateral_m=0.01)
-    nominal = iso14243_1_loading(implant, n_frames=N, rig=rig, soft_tissue="stanmore")
+    nominal = _loading(implant, rig=rig, soft_tissue=SoftTissueModel.STANMORE)
     assert nominal.placed and nominal.source.endswith("+rig")
     assert nominal.spring_stiffness[3] == pytest.approx(4 * 5.21e3)
     assert nominal.spring_stiffness[2] == pytest.approx(4 * 5.21e3 * 0.0287 ** 2)
     assert np.allclose(nominal.pose[0, 1:], nominal.spring_neutral[1:], atol=1e-15)
-    shifted = iso14243_1_loading(implant, n_frames=N, rig=rig, soft_tissue="stanmore",
-                                 femoral_alignment={"anterior": 0.001})
+    shifted = _loading(implant, rig=rig, soft_tissue=SoftTissueModel.STANMORE,
+                       femoral_alignment=(0.0, 0.0, 0.0, 0.001, 0.0, 0.0))
     assert np.allclose(shifted.spring_neutral, nominal.spring_neutral)
     # the component 1 mm anterior on its carriage: the carriage starts 1 mm posterior
     assert shifted.pose[0, 3] == pytest.approx(nominal.pose[0, 3] - 0.001)
-    free = iso14243_1_loading(implant, n_frames=N)  # no rig: AP force at the femoral origin
+    free = _loading(implant)  # no rig: AP force at the femoral origin
     ap_force = -free.generalised_force[:, 3]
     for i in (2, 5):
         q = nominal.pose[i]
@@ -175,8 +180,8 @@ def test_rig_loading_springs_neutral_and_ap_moment(implant):
 def test_rig_solve_reports_in_the_insert_frame(implant, settings):
     """A tilted insert in the rig: KneeCycle.pose is the component in the insert frame, i.e.
     ``tray_M_insert⁻¹ · pose_matrix(q_rig) · carriage_M_femoral`` of the rig pose."""
-    loading = iso14243_1_loading(implant, n_frames=N, rig={}, soft_tissue="stanmore",
-                                 insert_alignment={"flexion": np.radians(1.0)})
+    loading = _loading(implant, rig=StanmoreRig(), soft_tissue=SoftTissueModel.STANMORE,
+                       insert_alignment=(np.radians(1.0), 0.0, 0.0, 0.0, 0.0, 0.0))
     cycle, history = solve_cycle(implant, loading, settings)
     assert cycle.converged.sum() >= N - 1
     rig_pose = np.array([pose_from_matrix(loading.tray_M_insert @ m @
@@ -191,11 +196,22 @@ def test_rig_solve_reports_in_the_insert_frame(implant, settings):
 
 
 def test_rig_options_are_checked(implant):
-    with pytest.raises(InputError, match="unknown setting.*spring_k"):
-        iso14243_1_loading(implant, n_frames=N, rig={"spring_k": 1.0})
+    """The rig and restraint as a config gives them (load.driver_options) become the driver's
+    typed options, or an error naming the option."""
+    from orchestrator.options import options_from
+
+    o = options_from(Iso14243_1Options, {"rig": {"spring_offset_m": 0.03},
+                                         "soft_tissue": "Stanmore"}, "load.driver_options")
+    assert o.rig == StanmoreRig(spring_offset_m=0.03)
+    assert o.soft_tissue is SoftTissueModel.STANMORE
+    _same_loading(_loading(implant, rig=StanmoreRig(spring_offset_m=0.03),
+                           soft_tissue=SoftTissueModel.STANMORE),
+                  iso14243_1_loading(implant, dataclasses.replace(o, n_frames=N)))
+    with pytest.raises(InputError, match="load.driver_options.rig.spring_k: unknown setting"):
+        options_from(Iso14243_1Options, {"rig": {"spring_k": 1.0}}, "load.driver_options")
     with pytest.raises(InputError, match="positive"):
         StanmoreRig(spring_stiffness_N_per_m=-1.0)
-    with pytest.raises(InputError, match="not one of"):
-        iso14243_1_loading(implant, n_frames=N, soft_tissue="stanmoor")
+    with pytest.raises(InputError, match="load.driver_options.soft_tissue: 'stanmoor' is not one"):
+        options_from(Iso14243_1Options, {"soft_tissue": "stanmoor"}, "load.driver_options")
     with pytest.raises(InputError, match="unknown DOF"):
-        iso14243_1_loading(implant, n_frames=N, femoral_alignment={"tilt": 0.1})
+        _loading(implant, femoral_alignment={"tilt": 0.1})

@@ -6,6 +6,9 @@ import pytest
 from cosim.contact import (
     SOFT_TISSUE_SEED003,
     Activity,
+    ActivityOptions,
+    CsvOptions,
+    Iso14243_1Options,
     activity_loading,
     activity_waveforms,
     axial_load_line,
@@ -75,7 +78,7 @@ def test_periodic_curve_is_smooth_and_hits_key_points():
 
 
 def test_force_control_signs_and_springs(implant):
-    load = iso14243_1_loading(implant, medial_offset_m=0.004)
+    load = iso14243_1_loading(implant, Iso14243_1Options(medial_offset_m=0.004))
     w = iso14243_1_waveforms(101)
     assert list(load.prescribed) == [True, False, False, False, False, False]
     np.testing.assert_allclose(load.generalised_force[:, 4], -w.axial_force_N)
@@ -111,8 +114,8 @@ def test_csv_round_trip(implant, tmp_path):
                  w.ie_torque_Nm]
     np.savetxt(path, rows, delimiter=",", comments="",
                header="gait_percent,flexion_deg,axial_force_N,ap_force_N,ie_torque_Nm")
-    a = loading_from_csv(path, implant)
-    b = iso14243_1_loading(implant, n_frames=21)
+    a = loading_from_csv(implant, CsvOptions(path=path))
+    b = iso14243_1_loading(implant, Iso14243_1Options(n_frames=21))
     np.testing.assert_allclose(a.generalised_force, b.generalised_force, atol=1e-9)
     np.testing.assert_allclose(a.pose, b.pose, atol=1e-12)
 
@@ -121,9 +124,9 @@ def test_csv_errors_name_the_file(implant, tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("gait_percent,flexion_deg\n0,0\n50,10\n100,0\n")
     with pytest.raises(InputError, match="bad.csv.*needs columns"):
-        loading_from_csv(path, implant)
+        loading_from_csv(implant, CsvOptions(path=path))
     with pytest.raises(InputError, match="missing.csv"):
-        loading_from_csv(tmp_path / "missing.csv", implant)
+        loading_from_csv(implant, CsvOptions(path=tmp_path / "missing.csv"))
 
 
 def test_knee_cycle_split_is_reproduced(implant):
@@ -143,5 +146,6 @@ def test_knee_cycle_split_is_reproduced(implant):
 
 
 def test_activity_loading_source(implant):
-    load = activity_loading("squat", implant, n_frames=11, soft_tissue=SOFT_TISSUE_SEED003)
+    load = activity_loading(implant, ActivityOptions(activity=Activity.SQUAT, n_frames=11,
+                                                     soft_tissue=SOFT_TISSUE_SEED003))
     assert load.source == "squat" and load.n_frames == 11

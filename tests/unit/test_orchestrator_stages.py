@@ -72,22 +72,32 @@ implant:
         build_stages(parse_config("implant: {design: nope}\n"))
 
 
-def test_driver_options_are_checked_against_the_driver_signature():
+def test_driver_options_are_the_drivers_typed_options():
+    """``load.driver_options`` becomes the driver's options dataclass when the config is read:
+    a misspelt name or a value of the wrong type is an error naming file, line and path."""
+    from cosim.contact import Iso14243_1Options
+
     implant = "implant: {element_size_m: 0.005}\n"
     s = build_stages(parse_config(implant + "load: {n_frames: 21, driver_options: "
                                             "{peak_axial_N: 1000.0}}\n"))
+    assert s.loads.options == Iso14243_1Options(n_frames=21, peak_axial_N=1000.0)
     loading, cycle = s.loads(s.implant)
     assert cycle is None and loading.n_frames == 21
     assert -loading.generalised_force[:, 4].min() == pytest.approx(1000.0, rel=0.05)
-    bad = build_stages(parse_config(implant + "load: {driver_options: {peak_axial: 1.0}}\n"))
-    with pytest.raises(InputError, match="peak_axial_N"):
-        bad.loads(bad.implant)
+    with pytest.raises(InputError, match=r"study.yaml:3: load.driver_options.peak_axial: "
+                                         r"unknown setting\(s\) peak_axial; allowed: .*"
+                                         r"peak_axial_N"):
+        parse_config(implant + "load:\n  driver_options: {peak_axial: 1.0}\n", "study.yaml")
+    with pytest.raises(InputError, match=r"study.yaml:4: load.driver_options.soft_tissue: "
+                                         r"'stanmoor' is not one of"):
+        parse_config(implant + "load:\n  driver_options:\n    soft_tissue: stanmoor\n",
+                     "study.yaml")
 
 
 def test_fdk_knee_gets_the_contact_of_the_current_insert(monkeypatch):
     """knee 'fdk': the msk stage receives the contact (``InsertContact``) of the implant it is given
     (the worn one in later epochs), and the rigid knee receives no contact at all."""
-    import orchestrator.stages as stages_module
+    import orchestrator.load_sources as stages_module
     from cosim.contact import InsertContact
 
     seen = []
@@ -124,7 +134,7 @@ def test_fdk_knee_gets_the_contact_of_the_current_insert(monkeypatch):
 def test_free_patella_binds_the_patellofemoral_contact(monkeypatch):
     """load.patella 'free': the FDK knee gets ``evaluate_patellofemoral`` on the default button
     and fitted groove with the study's contact settings; 'held' (default) passes none."""
-    import orchestrator.stages as stages_module
+    import orchestrator.load_sources as stages_module
     from cosim.contact import evaluate_patellofemoral
 
     seen = []

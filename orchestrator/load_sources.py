@@ -1,0 +1,157 @@
+"""The load sources of a study: a typed registry, options checked when the config is read.
+
+Every ``load.source`` is one entry of :data:`LOAD_SOURCES`: the driver and the frozen dataclass
+that declares its options. The simulator drivers of :mod:`cosim.contact.drivers` all have the
+signature ``driver(implant, options) -> KneeLoading``; the musculoskeletal source is
+:class:`MskLoads`, built from its options (``MskSettings`` from ``load.driver_options``,
+``FdkSettings`` from ``load.fdk_options`` for the FDK knee), the gait trial and the contact stage.
+:func:`load_options` turns the config's mappings into those options (by
+:func:`orchestrator.options.options_from`, errors naming the config path); it runs when the
+config is read (``parse_config``) and again when the stages are built. Where the config gives
+a value outside ``driver_options`` (``load.n_frames``, ``load.activity``, ``load.csv_path``,
+the component alignment of ``implant``), it fills the option of that name unless
+``driver_options`` gives it (the alignment only from ``implant``).
+"""
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from cosim import contact
+from cosim.contact import (
+    ActivityOptions,
+    ContactSettings,
+    CsvOptions,
+    InsertContact,
+    Iso14243_1Options,
+    Iso14243_3Options,
+)
+from cosim.contact.waveforms import Activity
+from cosim.core.errors import InputError
+from cosim.core.stage_data import KneeCycle, KneeLoading
+from cosim.implant.implant import Implant
+from cosim.msk.fdk import FdkSettings, equilibrium_loading, fdk_trial
+from cosim.msk.knee_cycle import MskSettings, knee_cycle
+from cosim.msk.trial import GaitTrial
+from orchestrator.config import KneeModel, LoadSource, StudyConfig
+from orchestrator.options import enum_member, options_from
+
+__all__ = ["LOAD_SOURCES", "LoadSourceEntry", "LoadSourceFn", "MskLoads", "MskOptions",
+           "SimulatorDriver", "SimulatorLoads", "load_options"]
+
+
+class LoadSourceFn(Protocol):
+    """A bound load source: the boundary conditions of one cycle on the current implant, and
+    the musculoskeletal KneeCycle behind them (None for simulator sources)."""
+
+    def __call__(self, implant: Implant) -> tuple[KneeLoading, KneeCycle | None]: ...
+
+
+class SimulatorDriver(Protocol):
+    """A knee-simulator driver of :mod:`cosim.contact.drivers`."""
+
+    def __call__(self, implant: Implant, options: Any) -> KneeLoading: ...
+
+
+@dataclass(frozen=True)
+class MskOptions:
+    """Options of the musculoskeletal source: the model's settings and, for the FDK knee, the
+    FDK solver's (None: the rigid knee)."""
+
+    msk: MskSettings
+    fdk: FdkSettings | None
+
+
+@dataclass(frozen=True)
+class LoadSourceEntry:
+    """A load source: its driver and the type of its options (``options_type`` is what
+    ``load.driver_options`` becomes)."""
+
+    driver: SimulatorDriver | type["MskLoads"]
+    options_type: type
+
+
+@dataclass(frozen=True)
+class SimulatorLoads:
+    """A simulator driver bound to its options."""
+
+    driver: SimulatorDriver
+    options: Any
+
+    def __call__(self, implant: Implant) -> tuple[KneeLoading, None]:
+        return self.driver(implant, self.options), None
+
+
+@dataclass(frozen=True, eq=False)
+class MskLoads:
+    """The musculoskeletal source: the model on the current insert; with the FDK knee the
+    contact stage's ``InsertContact`` of that insert, and its equilibrium is the contact
+    stage's input (evaluated, not solved again)."""
+
+    options: MskOptions
+    trial: GaitTrial
+    contact_settings: ContactSettings
+    patellofemoral: Callable | None = None
+
+    def __call__(self, implant: Implant) -> tuple[KneeLoading, KneeCycle]:
+        if self.options.fdk is None:
+            cycle = knee_cycle(self.trial, implant, self.options.msk)
+            return contact.loading_from_knee_cycle(cycle, implant), cycle
+        knee_contact = InsertContact(implant, self.contact_settings)
+        result = fdk_trial(self.trial, implant, knee_contact, self.options.fdk, self.options.msk,
+                           patellofemoral=self.patellofemoral)
+        return equilibrium_loading(result), result.knee_cycle()
+
+
+LOAD_SOURCES: dict[LoadSource, LoadSourceEntry] = {
+    LoadSource.ISO14243_1: LoadSourceEntry(contact.iso14243_1_loading, Iso14243_1Options),
+    LoadSource.ISO14243_3: LoadSourceEntry(contact.iso14243_3_loading, Iso14243_3Options),
+    LoadSource.ACTIVITY: LoadSourceEntry(contact.activity_loading, ActivityOptions),
+    LoadSource.CSV: LoadSourceEntry(contact.loading_from_csv, CsvOptions),
+    LoadSource.MSK: LoadSourceEntry(MskLoads, MskSettings),
+}
+"""``load.source`` -> its driver and options type."""
+
+_ALIGNMENT = ("femoral_alignment", "insert_alignment")
+
+
+def load_options(config: StudyConfig, subject_model: dict | None = None):
+    """The typed options of the study's load source (``LOAD_SOURCES[source].options_type``;
+    :class:`MskOptions` for ``msk``).
+
+    ``subject_model``: ``MskSettings`` values of the subject's OpenSim model (msk), under the
+    ones ``driver_options`` gives.
+
+    Raises
+    ------
+    InputError : ``source`` the config path of the bad value.
+    """
+    c = config.load
+    given = dict(c.driver_options)
+    for name in _ALIGNMENT:
+        if name in given:
+            raise InputError(f"give the component alignment as implant.{name}",
+                             f"load.driver_options.{name}")
+    femoral, insert = config.implant.alignment_vectors()
+    alignment = {"femoral_alignment": femoral, "insert_alignment": insert}
+    options_type = LOAD_SOURCES[c.source].options_type
+    if c.source is LoadSource.MSK:
+        msk = options_from(options_type, {**(subject_model or {}), **given},
+                           "load.driver_options")
+        fdk = (options_from(FdkSettings, c.fdk_options, "load.fdk_options")
+               if c.knee is KneeModel.FDK else None)
+        return MskOptions(dataclasses.replace(msk, **alignment), fdk)
+    names = {f.name for f in dataclasses.fields(options_type)}
+    if any(any(v) for v in alignment.values()) and not set(_ALIGNMENT) <= names:
+        raise InputError(f"load source {c.source.value!r} does not take a component "
+                         "alignment (force-controlled simulator drivers and msk do)",
+                         "implant.femoral_alignment / insert_alignment")
+    context: dict[str, Any] = {"n_frames": c.n_frames, "path": c.csv_path}
+    if c.source is LoadSource.ACTIVITY:
+        context["activity"] = enum_member(Activity, c.activity, "load.activity")
+    context = {k: v for k, v in context.items() if k in names and k not in given}
+    options = options_from(options_type, {**context, **given}, "load.driver_options")
+    if set(_ALIGNMENT) <= names:
+        options = dataclasses.replace(options, **alignment)
+    return options
