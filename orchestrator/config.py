@@ -23,6 +23,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from cosim.contact.settings import ContactLaw
+from cosim.contact.waveforms import Activity
 from cosim.core.errors import InputError
 from cosim.core.frames import POSE_DOFS
 from cosim.wear.settings import WearLaw
@@ -300,16 +301,20 @@ class LoadConfig(_Section):
         LoadSource.ISO14243_1,
         description="iso14243_1 (force control), iso14243_3 (displacement control), activity, "
                     "csv (contact drivers) or msk (musculoskeletal model + subject).")
-    activity: str = Field("gait", description="Activity name for source 'activity'.")
+    activity: Activity = Field(Activity.GAIT, description="Activity of source 'activity' "
+                               "(cosim.contact.Activity): gait, stair_ascent, stair_descent or "
+                               "squat.")
     csv_path: Path | None = Field(None, description="Input table for source 'csv', relative to "
                                   "the config file.")
     n_frames: int = Field(101, ge=11, le=2001,
                           description="Frames per cycle of the simulator drivers.")
     driver_options: dict[str, float | int | bool | str | dict[str, float]] = Field(
         default_factory=dict,
-        description="Keyword arguments of the contact driver (or of the msk settings for source "
-                    "msk), SI units, names as in its signature. Checked by `cosim check`. "
-                    "Default: none (the driver's own defaults).")
+        description="Options of the load source by field name of its options type "
+                    "(orchestrator.load_sources.LOAD_SOURCES: cosim.contact Iso14243_1Options, "
+                    "Iso14243_3Options, ActivityOptions, CsvOptions; cosim.msk MskSettings for "
+                    "source msk), SI units; checked when the config is read. Default: none "
+                    "(the driver's own defaults).")
     knee: KneeModel = Field(
         KneeModel.RIGID,
         description="Knee of source msk: 'rigid' (secondary DOFs at the implant's neutral pose, "

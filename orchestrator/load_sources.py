@@ -27,7 +27,6 @@ from cosim.contact import (
     Iso14243_1Options,
     Iso14243_3Options,
 )
-from cosim.contact.waveforms import Activity
 from cosim.core.errors import InputError
 from cosim.core.stage_data import KneeCycle, KneeLoading
 from cosim.implant.implant import Implant
@@ -35,7 +34,7 @@ from cosim.msk.fdk import FdkSettings, equilibrium_loading, fdk_trial
 from cosim.msk.knee_cycle import MskSettings, knee_cycle
 from cosim.msk.trial import GaitTrial
 from orchestrator.config import KneeModel, LoadSource, StudyConfig
-from orchestrator.options import enum_member, options_from
+from orchestrator.options import options_from
 
 __all__ = ["LOAD_SOURCES", "LoadSourceEntry", "LoadSourceFn", "MskLoads", "MskOptions",
            "SimulatorDriver", "SimulatorLoads", "load_options"]
@@ -147,9 +146,7 @@ def load_options(config: StudyConfig, subject_model: dict | None = None):
         raise InputError(f"load source {c.source.value!r} does not take a component "
                          "alignment (force-controlled simulator drivers and msk do)",
                          "implant.femoral_alignment / insert_alignment")
-    context: dict[str, Any] = {"n_frames": c.n_frames, "path": c.csv_path}
-    if c.source is LoadSource.ACTIVITY:
-        context["activity"] = enum_member(Activity, c.activity, "load.activity")
+    context = {"n_frames": c.n_frames, "path": c.csv_path, "activity": c.activity}
     context = {k: v for k, v in context.items() if k in names and k not in given}
     options = options_from(options_type, {**context, **given}, "load.driver_options")
     if set(_ALIGNMENT) <= names:

@@ -175,14 +175,16 @@ def test_free_patella_needs_the_fdk_knee_and_a_parametric_implant(tmp_path):
 
 
 def test_config_law_names_are_the_stage_enums():
-    """``contact.law`` and ``wear.law`` are typed with the stages' own enums: every member a
-    stage defines is a config value, and it reaches the stage's settings as that member."""
-    from cosim.contact import ContactLaw
+    """``contact.law``, ``wear.law`` and ``load.activity`` are typed with the stages' own
+    enums: every member a stage defines is a config value, and it reaches the stage's settings
+    as that member."""
+    from cosim.contact import Activity, ContactLaw
     from cosim.wear import WearLaw
-    from orchestrator.config import ContactConfig, WearConfig
+    from orchestrator.config import ContactConfig, LoadConfig, WearConfig
 
     assert ContactConfig.model_fields["law"].annotation is ContactLaw
     assert WearConfig.model_fields["law"].annotation is WearLaw
+    assert LoadConfig.model_fields["activity"].annotation is Activity
     for contact_law in ContactLaw:
         for wear_law in WearLaw:
             s = build_stages(parse_config(BASE + f"contact: {{law: {contact_law.value}}}\n"
