@@ -13,8 +13,8 @@ Boundary conditions (seeds 002-004; DESIGN.md "Knee simulator drivers"):
 * **Activities** (:func:`activity_loading`): the force-control conditions with the authored
   stair-ascent, stair-descent and squat waveforms of :mod:`cosim.contact.waveforms`.
 * **Stanmore-type rig** (:class:`StanmoreRig`, seed 004 Fig. 1 and table 1; any force-control
-  driver with ``rig=``): the femoral component mounted on a carriage that flexes about a fixed
-  FE axis, the insert on a tray that turns about a fixed tibial IE axis, each with its
+  driver with ``options.rig``): the femoral component mounted on a carriage that flexes about a
+  fixed FE axis, the insert on a tray that turns about a fixed tibial IE axis, each with its
   alignment error (``femoral_alignment``, ``insert_alignment``: 6-vectors of
   :mod:`cosim.implant.alignment`), and the four-spring soft tissue
   (:func:`stanmore_soft_tissue`). See "Simulator frames" below.
@@ -32,10 +32,10 @@ Sign conventions, and how the ISO quantities become generalised forces on the fe
 * Axial force ``F`` (compressive) at a line of action ``z_F`` ->  ``Q_superior = -F`` and
   ``Q_adduction = ω_adduction · ((z_F - t_z) e_z × (-F e_y))`` about the femoral origin ``t``.
 
-Simulator frames (``rig=``; the formulation of seed 004's Stanmore model). The pose solved is
-that of the carriage frame F (origin on the femoral FE axis, z along it) in the tray frame T
-(origin on the tibial IE axis, y along it, x anterior), and every load is a generalised force
-conjugate to it, so the pose solver needs nothing else (:class:`~cosim.core.stage_data.
+Simulator frames (``options.rig``; the formulation of seed 004's Stanmore model). The pose
+solved is that of the carriage frame F (origin on the femoral FE axis, z along it) in the tray
+frame T (origin on the tibial IE axis, y along it, x anterior), and every load is a generalised
+force conjugate to it, so the pose solver needs nothing else (:class:`~cosim.core.stage_data.
 KneeLoading` carries ``tray_M_insert`` and ``carriage_M_femoral``; results come back in the
 insert frame):
 
