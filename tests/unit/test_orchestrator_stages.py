@@ -192,3 +192,52 @@ def test_config_law_names_are_the_stage_enums():
             assert s.contact_settings.law is contact_law and s.wear_settings.law is wear_law
     with pytest.raises(InputError, match="wear.law: Input should be 'archard'"):
         parse_config("wear: {law: archard2}\n")
+
+
+def test_every_load_source_is_a_driver_with_a_frozen_options_type():
+    """The registry covers every ``load.source``; the simulator drivers share one signature."""
+    import dataclasses
+    import inspect
+
+    from orchestrator.config import LoadSource
+    from orchestrator.load_sources import LOAD_SOURCES
+
+    assert set(LOAD_SOURCES) == set(LoadSource)
+    for source, entry in LOAD_SOURCES.items():
+        assert dataclasses.is_dataclass(entry.options_type), source
+        assert entry.options_type.__dataclass_params__.frozen, source
+        if source is not LoadSource.MSK:
+            assert list(inspect.signature(entry.driver).parameters) == ["implant", "options"]
+
+
+def test_config_values_fill_the_driver_options(tmp_path):
+    """load.activity, load.n_frames and load.csv_path fill the options of those names; the
+    restraint and the rig given by name and mapping arrive as typed objects."""
+    from cosim.contact import (
+        Activity,
+        ActivityOptions,
+        CsvOptions,
+        SoftTissueModel,
+        StanmoreRig,
+        activity_loading,
+    )
+
+    s = build_stages(parse_config(
+        "implant: {element_size_m: 0.005, insert_alignment: {flexion: 0.01}}\n"
+        "load: {source: activity, activity: squat, n_frames: 11, driver_options: "
+        "{soft_tissue: seed002, rig: {spring_offset_m: 0.03}, body_mass_kg: 80}}\n"))
+    expected = ActivityOptions(activity=Activity.SQUAT, n_frames=11, body_mass_kg=80,
+                               soft_tissue=SoftTissueModel.SEED002,
+                               rig=StanmoreRig(spring_offset_m=0.03),
+                               insert_alignment=(0.01, 0.0, 0.0, 0.0, 0.0, 0.0))
+    assert s.loads.options == expected
+    loading, _ = s.loads(s.implant)
+    assert loading.source == "squat+rig" and loading.n_frames == 11
+    assert np.array_equal(loading.generalised_force,
+                          activity_loading(s.implant, expected).generalised_force)
+    table = tmp_path / "t.csv"
+    table.write_text("gait_percent,flexion_deg,axial_force_N,ap_force_N,ie_torque_Nm\n"
+                     "0,0,500,0,0\n50,30,1500,0,0\n100,0,500,0,0\n")
+    options = build_stages(parse_config(f"implant: {{element_size_m: 0.005}}\nload: "
+                                        f"{{source: csv, csv_path: {table}}}\n")).loads.options
+    assert options == CsvOptions(path=table)
