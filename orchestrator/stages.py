@@ -129,7 +129,7 @@ class StageOptions:
     load: Any
 
 
-def stage_options(config: StudyConfig, subject_model: dict | None = None) -> StageOptions:
+def stage_options(config: StudyConfig) -> StageOptions:
     """Every option mapping of ``config`` as the stages' typed settings.
 
     Raises
@@ -145,7 +145,7 @@ def stage_options(config: StudyConfig, subject_model: dict | None = None) -> Sta
     wear_settings = options_from(WearSettings, {
         "law": wc.law, "creep": wc.creep, "gait_frequency_Hz": wc.gait_frequency_Hz,
         **wc.options}, "wear.options")
-    return StageOptions(contact_settings, wear_settings, load_options(config, subject_model))
+    return StageOptions(contact_settings, wear_settings, load_options(config))
 
 
 def _implant(config: StudyConfig):
@@ -231,18 +231,17 @@ def _patellofemoral(config: StudyConfig, contact_settings):
                              settings=contact_settings)
 
 
-def _load_source(config: StudyConfig, contact_settings: ContactSettings,
-                 side: Side) -> LoadSourceFn:
+def _load_source(config: StudyConfig, options: StageOptions, side: Side) -> LoadSourceFn:
     c = config.load
     if c.source is LoadSource.MSK:
-        subject_model = (subject_model_settings(config.subject.model, side)
-                         if config.subject.model is not None else None)
-        options = load_options(config, subject_model)  # the subject model's muscles, geometry
-        return MskLoads(options, _trial(config, side), contact_settings,
-                        _patellofemoral(config, contact_settings))
+        load = options.load
+        if config.subject.model is not None:  # the subject model's muscles and geometry
+            load = load_options(config, subject_model_settings(config.subject.model, side))
+        return MskLoads(load, _trial(config, side), options.contact,
+                        _patellofemoral(config, options.contact))
     if c.source is LoadSource.CSV and not c.csv_path.exists():
         raise InputError("file not found", f"load.csv_path: {c.csv_path}")
-    return SimulatorLoads(LOAD_SOURCES[c.source].driver, load_options(config))
+    return SimulatorLoads(LOAD_SOURCES[c.source].driver, options.load)
 
 
 def build_stages(config: StudyConfig) -> Stages:
@@ -256,7 +255,7 @@ def build_stages(config: StudyConfig) -> Stages:
     knee = _implant(config)
     return Stages(
         implant=knee,
-        loads=_load_source(config, options.contact, knee.side),
+        loads=_load_source(config, options, knee.side),
         solve_cycle=contact.solve_cycle,
         contact_settings=options.contact,
         compute_damage=wear.compute_damage,

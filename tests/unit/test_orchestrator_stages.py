@@ -168,10 +168,11 @@ def test_free_patella_needs_the_fdk_knee_and_a_parametric_implant(tmp_path):
     text = (f"implant: {{source: files, femoral_path: {tmp_path / 'f.stl'}, "
             f"insert_path: {tmp_path / 'i.stl'}}}\n"
             "load: {source: msk, knee: fdk, patella: free}\n")
-    from orchestrator.stages import _load_source  # the load source alone: no STL is read
+    from orchestrator.stages import _load_source, stage_options  # no STL is read
 
+    config = parse_config(text)
     with pytest.raises(InputError, match="free patella needs a parametric implant"):
-        _load_source(parse_config(text), None, Side.RIGHT)
+        _load_source(config, stage_options(config), Side.RIGHT)
 
 
 def test_config_law_names_are_the_stage_enums():
