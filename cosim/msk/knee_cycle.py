@@ -29,6 +29,7 @@ from cosim.core.arrays import freeze_arrays
 from cosim.core.errors import InputError
 from cosim.core.stage_data import KneeCycle
 from cosim.implant.insert import LATERAL, MEDIAL
+from cosim.msk.alignment import aligned
 from cosim.msk.dynamics import FilterSettings, TrialStates, ground_wrench, right_leg_states
 from cosim.msk.hill import rigid_tendon_forces
 from cosim.msk.model import ACTUATED_COORDINATES, TIBIOFEMORAL_SIGN, LowerLimbModel, build_model
@@ -68,6 +69,9 @@ class MskSettings:
         description's muscles.
     femoral_alignment, insert_alignment : (6,) component alignment poses (``POSE_DOFS`` order,
         [rad, m]) of :func:`cosim.msk.model.build_model`; default aligned.
+    knee_frontal_offset_m : the subject's knee centre medial (+, valgus) or lateral (-, varus)
+        of the hip-ankle line [m] (:func:`cosim.msk.alignment.static_alignment` of a static
+        trial); the model's knee is moved by it, hip and ankle stay (0: straight leg).
     actuated : coordinates balanced by muscles and reserves (default
         :data:`~cosim.msk.model.ACTUATED_COORDINATES`: hip 3, knee flexion, ankle); the other
         coordinates are held and carry their generalised force as a joint reaction.
@@ -80,6 +84,7 @@ class MskSettings:
     joint_locations_m: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     model_path: str | Path | None = None
     osim_model_path: str | Path | None = None
+    knee_frontal_offset_m: float = 0.0
     actuated: tuple[str, ...] = ACTUATED_COORDINATES
     femoral_alignment: tuple[float, ...] = (0.0,) * 6
     insert_alignment: tuple[float, ...] = (0.0,) * 6
@@ -167,7 +172,8 @@ def split_compartments(wrench: ArrayLike, centres: ArrayLike):
 
 def model_for_trial(trial: GaitTrial, neutral_pose: ArrayLike,
                     settings: MskSettings = MskSettings()) -> LowerLimbModel:
-    """The generic model scaled to the trial's body mass (and settings' height / lengths)."""
+    """The generic model scaled to the trial's body mass (and settings' height / lengths), with
+    the subject model's muscles and the frontal alignment where the settings give them."""
     d = load_model_description(settings.model_path)
     d = d.scaled(trial.body_mass_kg, settings.height_m, settings.segment_lengths_m or None,
                  settings.joint_locations_m or None)
@@ -176,6 +182,8 @@ def model_for_trial(trial: GaitTrial, neutral_pose: ArrayLike,
         from cosim.msk.osim_muscles import with_osim_muscles
 
         d = with_osim_muscles(d, read_osim(settings.osim_model_path), trial.side, neutral_pose)
+    if settings.knee_frontal_offset_m:
+        d = aligned(d, settings.knee_frontal_offset_m)
     return build_model(d, neutral_pose, settings.femoral_alignment, settings.insert_alignment)
 
 

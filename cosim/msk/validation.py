@@ -9,7 +9,10 @@ joint reaction, like the eTibia's ``F_total_magnitude_N``; and the medial / late
 compared with the measurement over 0-100 % of the gait cycle, resampled to the trial's frames:
 RMSE in body weights and Pearson's r. Trials ss9 and ss11 have no published measurement: their
 predictions are written to the report (peak values and a CSV). PS has no implant geometry, so
-the compartment centres and the neutral pose come from the default parametric implant.
+the compartment centres and the neutral pose come from the default parametric implant. Every
+configuration has PS's frontal alignment, measured on the static trial
+(``PS/model/Static_for_scaling.trc``, :func:`cosim.msk.alignment.static_alignment`; the value
+is in docs/msk.md).
 
 Model configurations compared (:data:`CONFIGURATIONS`): the generic model scaled to body mass
 and the reference height, and the model scaled to PS's own segment lengths and hip centre taken
@@ -35,6 +38,7 @@ import numpy as np
 from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.implant.parametric import build_implant
+from cosim.msk.alignment import static_alignment
 from cosim.msk.grand_challenge import load_grand_challenge_trial
 from cosim.msk.knee_cycle import (
     MskResult,
@@ -47,6 +51,7 @@ from cosim.msk.optimisation import MuscleModel, Recruitment, StaticOptimisationS
 from cosim.msk.osim import read_osim
 from cosim.msk.osim_muscles import subject_model_settings
 from cosim.msk.readers.etibia import read_etibia
+from cosim.msk.readers.trc import read_trc
 from cosim.msk.subject import subject_settings_from_osim
 
 __all__ = ["CONFIGURATIONS", "TrialScore", "main", "pearson_r", "rmse", "run_validation",
@@ -57,6 +62,8 @@ log = logging.getLogger(__name__)
 MEASURED_TRIALS = ("ss1", "ss3", "ss8")
 BLIND_TRIALS = ("ss9", "ss11")
 GC5_OSIM = Path("kneeloads/PS/model/GC5.osim")
+#: PS's static trial: the frontal alignment of the instrumented leg (cosim.msk.alignment)
+PS_STATIC = Path("kneeloads/PS/model/Static_for_scaling.trc")
 #: a regenerated report keeps everything from this line on (the FDK section)
 FDK_MARKER = "<!-- fdk-validation -->"
 
@@ -138,9 +145,12 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
     trials = {t: load_grand_challenge_trial(root, "PS", t) for t in
               MEASURED_TRIALS + BLIND_TRIALS}
     side = trials[MEASURED_TRIALS[0]].side
-    geometry = {"generic": {}, "subject": subject_settings_from_osim(read_osim(root / GC5_OSIM),
-                                                                     side),
-                "osim": subject_model_settings(root / GC5_OSIM, side)}
+    alignment = {"knee_frontal_offset_m":
+                 static_alignment(read_trc(root / PS_STATIC), side).knee_offset_m}
+    geometry = {"generic": alignment,
+                "subject": {**subject_settings_from_osim(read_osim(root / GC5_OSIM), side),
+                            **alignment},
+                "osim": {**subject_model_settings(root / GC5_OSIM, side), **alignment}}
     etibia = read_etibia(root)
     measured = {t: etibia[trials[t].name].resampled(trials[t].gait_percent)
                 for t in MEASURED_TRIALS}
@@ -213,6 +223,8 @@ def write_report(scores, results, measured, out_dir, command: str,
         "parametric insert (PS has no implant geometry). Forces in body weights (BW, 75 kg).",
         "Aims (knee-loads issue): total RMSE <= 0.35 BW with r >= 0.9; medial and lateral",
         "RMSE <= 0.30 BW. Nothing in the models is calibrated against the measured force.",
+        "All configurations have PS's frontal alignment from its static trial (the knee",
+        "centre's offset from the hip-ankle line, `cosim.msk.alignment`, docs/msk.md).",
         "Configurations: `generic` = generic model scaled to body mass, `subject` = scaled to",
         "PS's segment lengths and hip centre from GC5.osim, `osim` = the same with GC5.osim's",
         "own muscles (paths, wraps, parameters; `subject.model`); `-hill` = rigid-tendon Hill",
@@ -254,7 +266,7 @@ def write_report(scores, results, measured, out_dir, command: str,
               "DOFs held), no ligaments, straight muscle lines except the iliopsoas over the "
               "pelvic brim, Hill muscles only in the `-hill` configurations and with derived "
               "tendon slack lengths, generic muscle geometry scaled per segment (not the "
-              "subject model's paths), neutral frontal alignment, and a parametric insert in "
+              "subject model's paths), and a parametric insert in "
               "place of PS's unknown implant for the medial / lateral split.", ""]
     lines += ["## Blind predictions (no measurement published): ss9, ss11", "",
               "| configuration | trial | peak total [BW] | at gait [%] | peak medial [BW] | "

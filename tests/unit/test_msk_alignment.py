@@ -1,0 +1,105 @@
+"""Frontal alignment from static markers (cosim.msk.alignment) and the aligned model."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cosim.core.errors import InputError
+from cosim.core.frames import Side
+from cosim.msk.alignment import (
+    aligned,
+    frontal_alignment,
+    harrington_hip_centre,
+    static_alignment,
+)
+from cosim.msk.model import build_model
+from cosim.msk.model_description import load_model_description
+from cosim.msk.readers.trc import MarkerData
+
+
+def test_frontal_alignment_of_a_bent_leg():
+    """Hip 0.9 m above the ankle, knee 12 mm medial of their line at 0.45 m: offset 12 mm,
+    angle = sum of the two axes' tilts, atan(12/450) + atan(12/450); a lateral knee is negative
+    and the result does not depend on the frame (rotated, translated)."""
+    d = 0.012
+    hip, knee, ankle = np.array([0, 0.9, 0.0]), np.array([0, 0.45, d]), np.zeros(3)
+    medial = np.array([0.0, 0.0, 1.0])
+    fa = frontal_alignment(hip, knee, ankle, medial)
+    assert fa.knee_offset_m == pytest.approx(d, abs=1e-12)
+    assert fa.angle_deg == pytest.approx(2 * np.degrees(np.arctan(d / 0.45)), abs=1e-9)
+    varus = frontal_alignment(hip, knee * [1, 1, -1], ankle, medial)
+    assert varus.knee_offset_m == pytest.approx(-d, abs=1e-12)
+    assert varus.angle_deg == pytest.approx(-fa.angle_deg, abs=1e-9)
+    rot = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+    shift = np.array([0.5, -0.1, 2.0])
+    moved = frontal_alignment(*(rot @ p + shift for p in (hip, knee, ankle)), rot @ medial,
+                              up=rot @ [0.0, 1.0, 0.0])
+    assert moved.knee_offset_m == pytest.approx(d, abs=1e-12)
+    # an AP offset of the knee is not frontal
+    assert frontal_alignment(hip, [0.03, 0.45, 0.0], ankle, medial).knee_offset_m \
+        == pytest.approx(0.0, abs=1e-12)
+
+
+def test_harrington_hip_centres_mirror():
+    """A symmetric pelvis (ASIS 0.24 m apart, PSIS 0.16 m behind) gives mirror-image hip
+    centres at the regression's distances: (-0.24 PD - 9.9, -0.30 PW - 10.9, +-(0.33 PW + 7.3))
+    mm in the pelvis frame."""
+    la, ra = np.array([0.0, 1.0, -0.12]), np.array([0.0, 1.0, 0.12])
+    lp, rp = np.array([-0.16, 1.0, -0.04]), np.array([-0.16, 1.0, 0.04])
+    right = harrington_hip_centre(la, ra, lp, rp, Side.RIGHT)
+    left = harrington_hip_centre(la, ra, lp, rp, Side.LEFT)
+    np.testing.assert_allclose(left, right * [1, 1, -1], atol=1e-15)
+    np.testing.assert_allclose(right, [-(0.24 * 160 + 9.9) * 1e-3, 1.0 - (0.30 * 240 + 10.9)
+                                       * 1e-3, (0.33 * 240 + 7.3) * 1e-3], atol=1e-12)
+
+
+def _static(side: Side, knee_medial_m: float) -> MarkerData:
+    """Markers of a standing subject whose hip centre (Harrington) is exactly above the ankle
+    centre and whose knee centre is ``knee_medial_m`` medial of that line."""
+    la, ra = np.array([0.0, 1.0, -0.12]), np.array([0.0, 1.0, 0.12])
+    lp, rp = np.array([-0.16, 1.0, -0.04]), np.array([-0.16, 1.0, 0.04])
+    hip = harrington_hip_centre(la, ra, lp, rp, side)
+    s, to_midline = ("R", -1.0) if side is Side.RIGHT else ("L", 1.0)
+    knee = np.array([hip[0], 0.5, hip[2] + to_midline * knee_medial_m])
+    ankle = np.array([hip[0], 0.08, hip[2]])
+    half = np.array([0.0, 0.0, 0.05])
+    pos = {"LAsis": la, "RAsis": ra, "LPsis": lp, "RPsis": rp,
+           f"{s}KneeLateral": knee - to_midline * half, f"{s}KneeMedial": knee + to_midline * half,
+           f"{s}AnkleLateral": ankle - to_midline * half,
+           f"{s}AnkleMedial": ankle + to_midline * half}
+    rng = np.random.default_rng(3)   # marker noise averages out over the frames
+    return MarkerData("static.trc", 100.0, np.arange(200) / 100.0,
+                      {k: v + 1e-4 * rng.standard_normal((200, 3)) for k, v in pos.items()})
+
+
+@pytest.mark.parametrize("side", [Side.LEFT, Side.RIGHT])
+def test_static_alignment_of_a_synthetic_subject(side):
+    """The knee placed 9 mm medial of the hip-ankle line is found 9 mm medial (valgus) on
+    either side, to the marker noise averaged over 200 frames."""
+    fa = static_alignment(_static(side, 0.009), side)
+    assert fa.knee_offset_m == pytest.approx(0.009, abs=5e-5)
+    assert fa.angle_deg > 0
+
+
+def test_static_alignment_names_a_missing_marker():
+    with pytest.raises(InputError, match="LKneeMedial"):
+        m = _static(Side.LEFT, 0.0)
+        static_alignment(MarkerData(m.source, m.rate_Hz, m.time_s,
+                                    {k: v for k, v in m.markers.items() if k != "LKneeMedial"}),
+                         Side.LEFT)
+
+
+def test_aligned_model_moves_the_knee_not_the_ankle():
+    """At the neutral pose the aligned model's knee centre is 10 mm medial (-z, right-leg form)
+    of the straight model's and its ankle centre is where it was: the leg is in valgus."""
+    d = load_model_description().scaled(75.0)
+    straight, bent = build_model(d), build_model(aligned(d, 0.010))
+
+    def centre(lm, joint):
+        data = lm.model.createData()
+        pin.forwardKinematics(lm.model, data, lm.neutral_q())
+        return data.oMi[lm.joint_ids[joint]].translation.copy()
+
+    np.testing.assert_allclose(centre(bent, "tibiofemoral") - centre(straight, "tibiofemoral"),
+                               [0.0, 0.0, -0.010], atol=1e-12)
+    np.testing.assert_allclose(centre(bent, "ankle"), centre(straight, "ankle"), atol=1e-12)
