@@ -45,7 +45,7 @@ from cosim.msk.trial import GaitTrial
 
 __all__ = ["MskResult", "MskSettings", "analyse_trial", "axial_force_contributions",
            "compartment_centres", "knee_cycle", "volume_weights",
-           "model_for_trial", "split_compartments"]
+           "model_for_trial", "recruitment_vectors", "split_compartments"]
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +72,10 @@ class MskSettings:
     knee_frontal_offset_m : the subject's knee centre medial (+, valgus) or lateral (-, varus)
         of the hip-ankle line [m] (:func:`cosim.msk.alignment.static_alignment` of a static
         trial); the model's knee is moved by it, hip and ankle stay (0: straight leg).
+    recruitment_weights : muscle name -> recruitment weight multiplying the criterion's ``w_i``
+        (COMAK-style, > 0; unnamed muscles 1) [-].
+    reserve_optimal_torques_Nm : actuated coordinate -> its reserve's optimal torque ``r_opt``
+        [N m] (unnamed: ``optimisation.reserve_optimal_torque_Nm``).
     actuated : coordinates balanced by muscles and reserves (default
         :data:`~cosim.msk.model.ACTUATED_COORDINATES`: hip 3, knee flexion, ankle); the other
         coordinates are held and carry their generalised force as a joint reaction.
@@ -85,6 +89,8 @@ class MskSettings:
     model_path: str | Path | None = None
     osim_model_path: str | Path | None = None
     knee_frontal_offset_m: float = 0.0
+    recruitment_weights: dict[str, float] = field(default_factory=dict)
+    reserve_optimal_torques_Nm: dict[str, float] = field(default_factory=dict)
     actuated: tuple[str, ...] = ACTUATED_COORDINATES
     femoral_alignment: tuple[float, ...] = (0.0,) * 6
     insert_alignment: tuple[float, ...] = (0.0,) * 6
@@ -202,6 +208,27 @@ def volume_weights(lm: LowerLimbModel) -> NDArray:
     return v / v.mean()
 
 
+def recruitment_vectors(lm: LowerLimbModel, settings: MskSettings):
+    """``(muscle_weights (m,), reserve_optimal_Nm (k,))`` of :class:`StaticOptimisation` from
+    the settings' per-muscle weights and per-coordinate reserves (names checked)."""
+    for given, known, what, key in ((settings.recruitment_weights, lm.muscle_names, "muscle",
+                                     "recruitment_weights"),
+                                    (settings.reserve_optimal_torques_Nm, settings.actuated,
+                                     "actuated coordinate", "reserve_optimal_torques_Nm")):
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise InputError(f"no {what} {unknown} in {lm.description.source}", key)
+        bad = sorted(k for k, v in given.items()
+                     if not (isinstance(v, int | float) and np.isfinite(v) and v > 0))
+        if bad:
+            raise InputError(f"must be > 0 for {bad}", key)
+    weights = np.array([float(settings.recruitment_weights.get(n, 1.0))
+                        for n in lm.muscle_names])
+    r_opt = np.array([float(settings.reserve_optimal_torques_Nm.get(
+        c, settings.optimisation.reserve_optimal_torque_Nm)) for c in settings.actuated])
+    return weights, r_opt
+
+
 def analyse_trial(trial: GaitTrial, neutral_pose: ArrayLike, centres: ArrayLike,
                   settings: MskSettings = MskSettings(),
                   model: LowerLimbModel | None = None,
@@ -222,7 +249,8 @@ def analyse_trial(trial: GaitTrial, neutral_pose: ArrayLike, centres: ArrayLike,
     act = lm.indices(settings.actuated)
     weights = volume_weights(lm) \
         if settings.optimisation.criterion is Recruitment.VOLUME_WEIGHTED_SQUARED else None
-    so = StaticOptimisation(lm.max_force_N, len(act), settings.optimisation, weights)
+    so = StaticOptimisation(lm.max_force_N, len(act), settings.optimisation, weights,
+                            *recruitment_vectors(lm, settings))
     arch = lm.architecture if settings.optimisation.muscle_model is MuscleModel.RIGID_TENDON \
         else None
     data = lm.model.createData()

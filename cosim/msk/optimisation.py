@@ -4,7 +4,7 @@ For each frame, with moment arms ``R`` (k actuated DOFs x m muscles), maximum fo
 the inverse-dynamics generalised forces ``tau`` of the actuated DOFs, solve (Crowninshield &
 Brand 1981; Anderson & Pandy 2001):
 
-    minimise    sum_i w_i a_i^p  +  sum_j (r_j / r_opt)^2
+    minimise    sum_i w_i a_i^p  +  sum_j (r_j / r_opt_j)^2
     subject to  R diag(F0) a + r = tau,      0 <= a_i <= 1,
 
 with muscle forces ``F = a F0`` (ideal force generators, :attr:`MuscleModel.IDEAL`), reserve
@@ -12,7 +12,8 @@ actuators ``r`` [N m] penalised with optimal torque ``r_opt``, and the criterion
 (:class:`Recruitment`): ``p = 2`` with ``w = 1`` (sum of squared activations), ``p = 2`` with
 ``w`` proportional to the muscle volume (PCSA x optimal fibre length, i.e. F0 x l_opt,
 normalised to mean 1; Happee 1994; :func:`cosim.msk.knee_cycle.volume_weights`), or
-``p = 3`` (Crowninshield & Brand 1981).
+``p = 3`` (Crowninshield & Brand 1981). Per-muscle recruitment weights (as COMAK's, Smith
+et al. 2016) multiply ``w``, and each reserve has its own ``r_opt_j``.
 
 Hill muscles (:attr:`MuscleModel.RIGID_TENDON`, :mod:`cosim.msk.hill`): the tension is
 ``F = a s + p`` with a per-frame strength ``s`` (F0 scaled by force-length, force-velocity and
@@ -109,11 +110,17 @@ class StaticOptimisation:
     n_dofs : number of actuated DOFs k.
     settings : :class:`StaticOptimisationSettings`.
     volume_weights : (m,) weights for VOLUME_WEIGHTED_SQUARED (mean 1); ignored otherwise.
+    muscle_weights : (m,) per-muscle recruitment weights (COMAK-style) multiplying ``w`` of the
+        criterion [-]; default 1.
+    reserve_optimal_Nm : (k,) optimal torque ``r_opt`` per actuated DOF [N m]; default the
+        settings' ``reserve_optimal_torque_Nm`` for all.
     """
 
     def __init__(self, max_force_N: ArrayLike, n_dofs: int,
                  settings: StaticOptimisationSettings = StaticOptimisationSettings(),
-                 volume_weights: ArrayLike | None = None):
+                 volume_weights: ArrayLike | None = None,
+                 muscle_weights: ArrayLike | None = None,
+                 reserve_optimal_Nm: ArrayLike | None = None):
         f0 = np.asarray(max_force_N, dtype=float)
         m, k = len(f0), int(n_dofs)
         self.settings, self.f0, self.k = settings, f0, k
@@ -122,12 +129,20 @@ class StaticOptimisation:
             if volume_weights is None:
                 raise ValueError("VOLUME_WEIGHTED_SQUARED needs volume_weights")
             w = np.asarray(volume_weights, dtype=float)
+        if muscle_weights is not None:
+            w = w * np.asarray(muscle_weights, dtype=float)
+        self._r_opt = np.broadcast_to(np.asarray(
+            settings.reserve_optimal_torque_Nm if reserve_optimal_Nm is None
+            else reserve_optimal_Nm, dtype=float), (k,)).copy()
+        if w.shape != (m,) or not np.all(w > 0) or not np.all(self._r_opt > 0):
+            raise ValueError(f"recruitment weights must be ({m},) positive and reserve optimal "
+                             f"torques ({k},) positive")
         power = 3 if settings.criterion is Recruitment.ACTIVATION_CUBED else 2
         self._weights, self._power = w, power
         self._a0, self._r0 = np.full(m, 0.05), np.zeros(k)
         if power == 2:  # squared criteria: active set / BVLS, no interior-point problem
             return
-        r_opt = settings.reserve_optimal_torque_Nm
+        r_opt = ca.DM(self._r_opt)
         opti = ca.Opti()
         a = opti.variable(m)
         r = opti.variable(k)
@@ -150,10 +165,10 @@ class StaticOptimisation:
         closed form, ``x = H^-1 B^T (B H^-1 B^T)^-1 b``. Returns the activations (unclipped),
         reserves and bound multipliers ``g = 2 w a - B^T lambda`` (None if singular).
         """
-        r_opt = self.settings.reserve_optimal_torque_Nm
+        r_opt = self._r_opt
         free = ~(lower | upper)
         b = t - a_mat[:, upper].sum(axis=1)
-        h_inv = np.r_[1.0 / (2.0 * self._weights[free]), np.full(self.k, r_opt ** 2 / 2.0)]
+        h_inv = np.r_[1.0 / (2.0 * self._weights[free]), r_opt ** 2 / 2.0]
         bm = np.hstack([a_mat[:, free], np.eye(self.k)])
         try:
             lam = np.linalg.solve((bm * h_inv) @ bm.T, b)
@@ -196,8 +211,8 @@ class StaticOptimisation:
 
     def _least_squares(self, b_mat, t):
         """Exact optimum of the squared criteria (BVLS), polished on its active set."""
-        r_opt = self.settings.reserve_optimal_torque_Nm
-        lhs = np.vstack([np.diag(np.sqrt(self._weights)), b_mat / r_opt])
+        r_opt = self._r_opt
+        lhs = np.vstack([np.diag(np.sqrt(self._weights)), b_mat / r_opt[:, None]])
         rhs = np.r_[np.zeros(len(self.f0)), t / r_opt]
         a = lsq_linear(lhs, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x
         polished = self._polished(b_mat, t, a)
