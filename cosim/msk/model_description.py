@@ -118,6 +118,7 @@ class WrapKind(Enum):
 
     CYLINDER = "cylinder"
     SPHERE = "sphere"
+    ELLIPSOID = "ellipsoid"
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,8 @@ class WrapDescription:
     point_index : the path piece from point ``point_index`` to ``point_index + 1`` wraps.
     axis : (3,) unit axis of a cylinder, segment frame (None for a sphere).
     side : (3,) unit direction, segment frame, on whose side the path passes (None: shorter).
+    semi_axes_m : (3, 3) an ellipsoid's semi-axis vectors as columns, segment frame [m] (None
+        for the other kinds; ``radius_m`` is then their largest length).
     group : wraps of one muscle with the same non-empty group are one surface over several
         pieces: only the piece whose wrap lengthens the path least wraps (OpenSim's rule for a
         wrap object over a point range). Where several wraps are in contact on one piece, the
@@ -147,9 +150,12 @@ class WrapDescription:
     axis: NDArray[np.float64] | None = None
     side: NDArray[np.float64] | None = None
     group: str = ""
+    semi_axes_m: NDArray[np.float64] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "centre_m", readonly(self.centre_m, float))
+        if self.semi_axes_m is not None:
+            object.__setattr__(self, "semi_axes_m", readonly(self.semi_axes_m, float))
         for name in ("axis", "side"):
             v = getattr(self, name)
             if v is not None:
@@ -309,7 +315,9 @@ class ModelDescription:
                     wraps=tuple(replace(
                         w, centre_m=w.centre_m * scale[w.segment] / self.segments[w.segment].scale
                         * axis[w.segment],
-                        radius_m=w.radius_m * scale[w.segment] / self.segments[w.segment].scale)
+                        radius_m=w.radius_m * scale[w.segment] / self.segments[w.segment].scale,
+                        semi_axes_m=None if w.semi_axes_m is None else w.semi_axes_m
+                        * scale[w.segment] / self.segments[w.segment].scale)
                         for w in m.wraps))
             for m in self.muscles)
         k_pat = scale["femur"] / self.segments["femur"].scale

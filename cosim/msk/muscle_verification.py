@@ -198,5 +198,92 @@ def wrap_closed_form() -> list[CaseResult]:
     ]
 
 
+def _ellipse_wrap_length(p, q, a, b):
+    """Closed form of the planar wrap of ``p -> q`` (2,) around the ellipse ``(x/a)^2 +
+    (y/b)^2 = 1``: tangency is affine-invariant, so the tangent points are those of the unit
+    circle in ``(x/a, y/b)``, at parametric angles ``t_1``, ``t_2``; the arc between them is
+    ``|b (E(t_2 | m) - E(t_1 | m))|``, ``m = 1 - a^2/b^2`` (incomplete elliptic integral)."""
+    from scipy.special import ellipeinc
+
+    from cosim.msk.wrapping import circle_wrap
+
+    _, t1, t2, _, arc, _ = circle_wrap(np.array([p[0] / a, p[1] / b]),
+                                       np.array([q[0] / a, q[1] / b]), 1.0)
+    t2 = t1 + arc if abs((t1 + arc - t2 + np.pi) % (2 * np.pi) - np.pi) < 1e-9 else t1 - arc
+    m = 1.0 - a ** 2 / b ** 2
+    pt1, pt2 = np.array([a * np.cos(t1), b * np.sin(t1)]), np.array([a * np.cos(t2),
+                                                                         b * np.sin(t2)])
+    return (np.linalg.norm(p - pt1) + abs(b * (ellipeinc(t2, m) - ellipeinc(t1, m)))
+            + np.linalg.norm(q - pt2))
+
+
+def ellipsoid_wrap_closed_form() -> list[CaseResult]:
+    """Ellipsoid wraps (:func:`cosim.msk.wrapping.ellipsoid_wrap`): equal radii in a rotated
+    frame equal the sphere's great-circle path (length and tangent points); ``p``, ``q`` in the
+    plane of the two short semi-axes of a triaxial ellipsoid (radii 50, 30, 150 mm) give the
+    planar ellipse wrap, closed form with the incomplete elliptic integral; a general 3-D case
+    agrees between curve degrees 4 and 8; through the model, an ellipsoid on the femur over
+    the knee keeps ``r = -dL/dq`` (central differences, 1e-6 m)."""
+    from dataclasses import replace
+
+    from cosim.msk.model import build_model
+    from cosim.msk.model_description import (
+        MuscleDescription,
+        WrapDescription,
+        WrapKind,
+        load_model_description,
+    )
+    from cosim.msk.muscles import muscle_geometry, muscle_lengths
+    from cosim.msk.wrapping import ellipsoid_wrap, sphere_wrap
+
+    c, s = np.cos, np.sin
+    rot = (np.array([[c(0.7), -s(0.7), 0], [s(0.7), c(0.7), 0], [0, 0, 1]])
+           @ np.array([[1, 0, 0], [0, c(-0.4), -s(-0.4)], [0, s(-0.4), c(-0.4)]]))
+    centre = np.array([0.01, -0.02, 0.03])
+    p, q = np.array([0.12, 0.03, 0.01]), np.array([-0.1, 0.05, -0.02])
+    sphere = sphere_wrap(p + centre, q + centre, centre, 0.05)
+    ell = ellipsoid_wrap(p + centre, q + centre, centre, rot * 0.05)
+    tangent_err = max(np.abs(ell.t1 - sphere.t1).max(), np.abs(ell.t2 - sphere.t2).max())
+    radii = np.array([0.05, 0.03, 0.15])
+    p2, q2 = np.array([0.09, 0.01, 0.0]), np.array([-0.07, 0.02, 0.0])
+    planar = ellipsoid_wrap(rot @ p2 + centre, rot @ q2 + centre, centre, rot * radii)
+    exact = _ellipse_wrap_length(p2[:2], q2[:2], radii[0], radii[1])
+    general = rot @ np.diag([0.05, 0.03, 0.07])
+    low, high = (ellipsoid_wrap(p, q, np.zeros(3), general, degree=d).length_m for d in (4, 8))
+    # model: one femur-to-tibia muscle over an ellipsoid on the femur around the knee
+    d = load_model_description()
+    path = MuscleDescription("ellipsoid_test", 100.0, ("femur", "tibia"),
+                             np.array([[0.045, -0.25, 0.01], [0.045, -0.10, -0.005]]), 0.1)
+    wrap = WrapDescription(WrapKind.ELLIPSOID, "femur", np.array([0.0, -0.4, 0.0]), 0.06, 0,
+                           side=np.array([1.0, 0.0, 0.0]),
+                           semi_axes_m=np.diag([0.05, 0.035, 0.06]) @ rot.T)
+    d = replace(d, muscles=(replace(path, wraps=(wrap,)),))
+    lm = build_model(d, _NEUTRAL)
+    qv = lm.neutral_q()
+    qv[lm.index("knee_flexion")] = np.deg2rad(-40.0)
+    geo = muscle_geometry(lm, lm.model.createData(), qv)
+    h, err = 1e-6, 0.0
+    for j in range(lm.nq):
+        e = np.zeros(lm.nq)
+        e[j] = h
+        fd = -(muscle_lengths(lm, qv + e) - muscle_lengths(lm, qv - e))[0] / (2 * h)
+        err = max(err, abs(fd - geo.moment_arms[j, 0]))
+    name = "msk wrap ellipsoid: "
+    return [
+        check(name + "equal radii = sphere (length)", "L [m]", sphere.length_m, ell.length_m,
+              1e-9, scale=1.0),
+        check(name + "equal radii = sphere (tangent points)", "max |error| [m]", 0.0,
+              tangent_err, 1e-9, scale=1.0),
+        check(name + "planar ellipse wrap (elliptic integral)", "L [m]", exact,
+              planar.length_m, 1e-9, scale=1.0),
+        check(name + "curve degree 4 vs 8 (3-D)", "L [m]", high, low, 1e-8, scale=1.0),
+        check(name + "engaged in the model at 40 deg flexion", "wraps in contact", 1.0,
+              float(geo.wrap_active.sum()), 0.0),
+        check(name + "moment arms = -dL/dq (finite difference)", "max |error| [m]", 0.0, err,
+              1e-6, scale=1.0),
+    ]
+
+
 MUSCLE_CASES = [hill_curve_defining_points, rigid_tendon_fibre_kinematics,
-                static_optimisation_with_strengths, wrap_closed_form]
+                static_optimisation_with_strengths, wrap_closed_form,
+                ellipsoid_wrap_closed_form]

@@ -49,6 +49,8 @@ __all__ = ["OsimMuscleMapping", "osim_muscles", "subject_model_settings", "with_
 log = logging.getLogger(__name__)
 
 _QUADRANT_AXIS = {"x": 0, "y": 1, "z": 2}
+_WRAP_KIND = {"WrapCylinder": WrapKind.CYLINDER, "WrapSphere": WrapKind.SPHERE,
+              "WrapEllipsoid": WrapKind.ELLIPSOID}
 
 
 @dataclass(frozen=True)
@@ -133,9 +135,9 @@ def osim_muscles(osim: OsimModel, side: Side, description: ModelDescription,
                 raise InputError(f"wrap object {wrap_name!r} is not in the file", where)
             if not obj.active:
                 continue
-            if obj.type not in ("WrapCylinder", "WrapSphere"):
-                raise InputError(f"wrap object {wrap_name!r} is a {obj.type}: only cylinders "
-                                 "and spheres are supported", where)
+            if obj.type not in _WRAP_KIND:
+                raise InputError(f"wrap object {wrap_name!r} is a {obj.type}: only cylinders, "
+                                 "spheres and ellipsoids are supported", where)
             seg = _segment_of(obj.body, suffix)
             if seg is None:
                 unmapped.append(f"{name}: wrap {wrap_name!r} on body {obj.body!r} (no cosim "
@@ -143,7 +145,13 @@ def osim_muscles(osim: OsimModel, side: Side, description: ModelDescription,
                 continue
             g_m_w = ground_m_body[obj.body] @ obj.body_M_wrap
             centre = to_segment(seg, g_m_w[:3, 3])
-            axis = direction(seg, g_m_w[:3, 2]) if obj.type == "WrapCylinder" else None
+            kind = _WRAP_KIND[obj.type]
+            axis = direction(seg, g_m_w[:3, 2]) if kind is WrapKind.CYLINDER else None
+            semi_axes = radius = None
+            if kind is WrapKind.ELLIPSOID:  # columns: the frame's axes times the radii
+                semi_axes = np.column_stack([direction(seg, g_m_w[:3, i]) * obj.dimensions_m[i]
+                                             for i in range(3)])
+                radius = float(np.max(obj.dimensions_m))
             side_dir = None
             if obj.quadrant.lower() not in ("all", ""):
                 q = obj.quadrant.strip().lower()
@@ -154,8 +162,8 @@ def osim_muscles(osim: OsimModel, side: Side, description: ModelDescription,
             pieces = range(max(lo, 1) - 1, min(hi, n_pieces + 1) - 1)
             for piece in pieces:
                 wraps.append(WrapDescription(
-                    WrapKind.CYLINDER if axis is not None else WrapKind.SPHERE, seg, centre,
-                    obj.radius_m, piece, axis, side_dir, group=wrap_name))
+                    kind, seg, centre, obj.radius_m if radius is None else radius, piece, axis,
+                    side_dir, group=wrap_name, semi_axes_m=semi_axes))
         muscles.append(MuscleDescription(
             name[: -len(suffix) - 1], mus.max_isometric_force_N, tuple(segs), points,
             mus.optimal_fiber_length_m, mus.pennation_angle_rad, mus.tendon_slack_length_m,

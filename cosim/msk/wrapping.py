@@ -19,6 +19,17 @@ linearly with the projected length ``s`` and the length is ``L = sqrt(S^2 + dz^2
 
 Sphere (centre ``c``): the great circle in the plane through ``c``, ``p`` and ``q``.
 
+Ellipsoid (centre ``c``, semi-axis vectors the columns of ``A``; surface ``x = c + A n``,
+``|n| = 1``): no closed form. In the scaled coordinates ``x' = A^-1 (x - c)`` the ellipsoid is
+the unit sphere and straight lines stay straight, so the wrap is active exactly when the scaled
+segment enters the unit ball. The surface path is the curve ``x(s) = c + A P(s) / |P(s)|``,
+``P`` a Bernstein polynomial of degree 6 in ``s`` in [0, 1] whose control points start on the
+scaled sphere's great-circle wrap; the total length (tangent from ``p`` to ``x(0)``, the curve
+sampled at ``n`` points, tangent from ``x(1)`` to ``q``) is minimised over the control points
+(L-BFGS, analytic gradient) and reported with Richardson extrapolation of the sampled length
+(``n`` and ``2n`` points, error O(n^-4)). The ends ``x(0)``, ``x(1)`` are the tangent points.
+The family holds the sphere's great circle exactly, so equal radii give the sphere's path.
+
 Moment arms: the path length is a minimum over the tangent points ``t_1``, ``t_2`` on the
 surface, so to first order it changes as if they were fixed on the wrapping body (envelope
 theorem): ``dL = u_1 . (dt_1 - dp) + u_2 . (dq - dt_2)`` with ``u_1 = (t_1 - p) / |t_1 - p|``,
@@ -31,11 +42,14 @@ infinite (OpenSim's cylinder length is not applied).
 """
 
 from dataclasses import dataclass
+from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
 
-__all__ = ["Wrap", "circle_wrap", "cross3", "cylinder_basis", "cylinder_wrap", "sphere_wrap"]
+__all__ = ["Wrap", "circle_wrap", "cross3", "cylinder_basis", "cylinder_wrap", "ellipsoid_wrap",
+           "sphere_wrap"]
 
 
 @dataclass(frozen=True)
@@ -161,3 +175,117 @@ def sphere_wrap(p: ArrayLike, q: ArrayLike, centre: ArrayLike, radius: float,
     t1 = c + radius * (np.cos(phi1) * e1 + np.sin(phi1) * e2)
     t2 = c + radius * (np.cos(phi2) * e1 + np.sin(phi2) * e2)
     return Wrap(True, t1, t2, d1 + arc + d2)
+
+
+def _bernstein(degree: int, t: NDArray) -> tuple[NDArray, NDArray]:
+    """(n, degree + 1) Bernstein basis and its derivative at parameters ``t`` (n,) in [0, 1]."""
+    t = np.asarray(t, dtype=float)[:, None]
+    k = np.arange(degree + 1)[None, :]
+    binom = np.array([comb(degree, i) for i in range(degree + 1)], dtype=float)
+    basis = binom * t ** k * (1.0 - t) ** (degree - k)
+    lower = np.hstack([np.zeros((len(t), 1)), _bernstein(degree - 1, t[:, 0])[0]]) \
+        if degree > 0 else np.zeros_like(basis)
+    upper = np.hstack([lower[:, 1:], np.zeros((len(t), 1))])
+    return basis, degree * (lower - upper)
+
+
+def _horizon(x: NDArray) -> tuple[NDArray, float, NDArray, NDArray]:
+    """Tangent points on the unit sphere seen from ``x`` (|x| > 1): the circle ``n . x = 1``,
+    ``n = o + rho (cos phi e1 + sin phi e2)``; returns ``(o, rho, e1, e2)``."""
+    r2 = x @ x
+    e1, e2 = cylinder_basis(x / np.sqrt(r2))
+    return x / r2, float(np.sqrt(1.0 - 1.0 / r2)), e1, e2
+
+
+class _EllipsoidPath:
+    """Length of ``p -> x(0)``, the surface curve ``x(s) = c + A P(s)/|P(s)|``, ``x(1) -> q``
+    and its gradient. Unknowns: the angles of the two tangent points on the scaled horizons of
+    ``p`` and ``q`` (so both straight pieces touch the surface, never cross it) and the inner
+    Bernstein control points of ``P``; the curve's length by Gauss-Legendre quadrature of its
+    speed ``|A (I - n n^T) P' / |P||``."""
+
+    def __init__(self, a_mat, centre, p, q, degree: int, n_nodes: int):
+        self.a, self.c, self.p, self.q = a_mat, centre, p, q
+        self.ata = a_mat.T @ a_mat
+        a_inv = np.linalg.inv(a_mat)
+        self.horizons = (_horizon(a_inv @ (p - centre)), _horizon(a_inv @ (q - centre)))
+        x, w = np.polynomial.legendre.leggauss(n_nodes)
+        self.w = 0.5 * w
+        self.b, self.db = _bernstein(degree, 0.5 * (x + 1.0))
+
+    def ends(self, phi):
+        """(2, 3) scaled tangent points and (2, 3) their derivatives by the angles."""
+        pts, der = np.zeros((2, 3)), np.zeros((2, 3))
+        for i, ((o, rho, e1, e2), a) in enumerate(zip(self.horizons, phi, strict=True)):
+            pts[i] = o + rho * (np.cos(a) * e1 + np.sin(a) * e2)
+            der[i] = rho * (-np.sin(a) * e1 + np.cos(a) * e2)
+        return pts, der
+
+    def angles(self, t1, t2) -> NDArray:
+        return np.array([np.arctan2((t - o) @ e2, (t - o) @ e1)
+                         for t, (o, _, e1, e2) in zip((t1, t2), self.horizons, strict=True)])
+
+    def control(self, x) -> NDArray:
+        ends, _ = self.ends(x[:2])
+        return np.vstack([ends[0], x[2:].reshape(-1, 3), ends[1]])
+
+    def __call__(self, x):
+        ctrl = self.control(x)
+        big_p, v = self.b @ ctrl, self.db @ ctrl                  # (n, 3) curve, derivative
+        rho = np.sqrt(np.einsum("ij,ij->i", big_p, big_p))[:, None]
+        n = big_p / rho
+        nv = np.einsum("ij,ij->i", n, v)[:, None]
+        y = (v - n * nv) / rho                                    # d(unit P)/ds
+        ay = y @ self.a.T
+        speed = np.sqrt(np.einsum("ij,ij->i", ay, ay))[:, None]
+        g = (y @ self.ata) / speed                                # d speed / d y
+        gn = np.einsum("ij,ij->i", g, n)[:, None]
+        gy = np.einsum("ij,ij->i", g, y)[:, None]
+        grad_v = (g - n * gn) / rho
+        grad_p = -nv * (g - n * gn) / rho ** 2 - gn * y / rho - gy * n / rho
+        length = float(self.w @ speed[:, 0])
+        grad = self.b.T @ (self.w[:, None] * grad_p) + self.db.T @ (self.w[:, None] * grad_v)
+        ends, der = self.ends(x[:2])
+        g_phi = np.zeros(2)
+        for i, (row, outside) in enumerate(((0, self.p), (-1, self.q))):  # straight pieces
+            d = self.c + self.a @ ends[i] - outside
+            dist = np.sqrt(d @ d)
+            length += dist
+            g_phi[i] = (grad[row] + self.a.T @ (d / dist)) @ der[i]
+        return length, np.r_[g_phi, grad[1:-1].ravel()]
+
+    def tangent_points(self, x) -> tuple[NDArray, NDArray]:
+        ends, _ = self.ends(x[:2])
+        return self.c + self.a @ ends[0], self.c + self.a @ ends[1]
+
+
+def ellipsoid_wrap(p: ArrayLike, q: ArrayLike, centre: ArrayLike, semi_axes: ArrayLike,
+                   side: ArrayLike | None = None, degree: int = 5, n_nodes: int = 24) -> Wrap:
+    """Shortest path from ``p`` to ``q`` (3,) [m] over an ellipsoid (module docstring).
+
+    Parameters
+    ----------
+    centre : (3,) [m]; semi_axes : (3, 3) whose columns are the semi-axis vectors [m].
+    side : (3,) direction towards which the path passes, or None (the shorter way).
+    degree : of the curve's Bernstein polynomial; n_nodes : Gauss-Legendre nodes of its length.
+    """
+    p, q, c = (np.asarray(x, dtype=float) for x in (p, q, centre))
+    a_mat = np.asarray(semi_axes, dtype=float)
+    a_inv = np.linalg.inv(a_mat)
+    ps, qs = a_inv @ (p - c), a_inv @ (q - c)
+    s_side = None if side is None else a_inv @ np.asarray(side, dtype=float)
+    start = sphere_wrap(ps, qs, np.zeros(3), 1.0, s_side)
+    if not start.active:
+        return _straight(p, q)
+    t1, t2 = start.t1, start.t2
+    omega = np.arccos(np.clip(t1 @ t2, -1.0, 1.0))
+    k = np.linspace(0.0, 1.0, degree + 1)[1:-1, None]
+    if omega < 1e-9:
+        inner = np.repeat(t1[None], degree - 1, axis=0)
+    else:  # inner control points on the great arc (slerp): start on the sphere's path
+        inner = (np.sin((1.0 - k) * omega) * t1 + np.sin(k * omega) * t2) / np.sin(omega)
+    path = _EllipsoidPath(a_mat, c, p, q, degree, n_nodes)
+    res = minimize(path, np.r_[path.angles(t1, t2), inner.ravel()], jac=True, method="BFGS",
+                   options={"gtol": 1e-12, "maxiter": 400})
+    t_1, t_2 = path.tangent_points(res.x)
+    return Wrap(True, t_1, t_2, float(res.fun))

@@ -1,5 +1,7 @@
 """Muscles of a subject's OpenSim model on the cosim leg (skips without the reference data)."""
 
+import re
+
 import pytest
 
 from cosim.core.errors import InputError
@@ -49,11 +51,44 @@ def test_gc5_left_leg_muscles_keep_their_lengths_at_the_anatomical_pose(gc5):
     assert arms[lm.index("hip_flexion"), lm.muscle_names.index("iliacus")] > 0.03
 
 
-def test_unsupported_wrap_names_muscle_and_file(shared_file):
-    dm = read_osim(shared_file("kneeloads/DM/DM.osim"))
-    with pytest.raises(InputError, match=r"DM.osim: muscle '\w+_r': wrap object .* is a "
-                                         r"WrapEllipsoid: only cylinders and spheres"):
-        osim_muscles(dm, Side.RIGHT, load_model_description())
+def test_dm_loads_fully_with_its_ellipsoids(shared_file):
+    """DM.osim (OpenSim-JAM, right knee): every right-leg muscle maps, its ellipsoid wraps
+    included, and the straight (unwrapped) paths keep OpenSim's lengths at the zero pose."""
+    path = shared_file("kneeloads/DM/DM.osim")
+    dm = read_osim(path)
+    sub = subject_model_settings(path, Side.RIGHT)
+    d = load_model_description().scaled(70.0, None, sub["segment_lengths_m"],
+                                        sub["joint_locations_m"])
+    mapping = osim_muscles(dm, Side.RIGHT, d, NEUTRAL)
+    assert mapping.unmapped == ()
+    assert len(mapping.muscles) == sum(n.endswith("_r") for n in dm.muscles)
+    kinds = {w.kind.value for m in mapping.muscles for w in m.wraps}
+    assert kinds == {"cylinder", "ellipsoid"}
+    lm = build_model(with_osim_muscles(d, dm, Side.RIGHT, NEUTRAL), NEUTRAL)
+    geo = muscle_geometry(lm, lm.model.createData(), lm.neutral_q())
+    zero = {c: 0.0 for c in dm.coordinates}
+    wrapped = {int(w.group.split(":")[0]) for w, on in zip(lm.wraps, geo.wrap_active,
+                                                           strict=True) if on}
+    straight = [k for k in range(lm.n_muscles) if k not in wrapped]
+    assert len(straight) >= 30
+    for k in straight:
+        name = lm.muscle_names[k]
+        assert geo.lengths[k] == pytest.approx(dm.path_length(dm.muscles[name + "_r"], zero),
+                                               abs=1e-9), name
+
+
+def test_unsupported_wrap_names_muscle_and_file(shared_file, tmp_path):
+    """A torus wrap (not supported) stops with one error naming the muscle and the file."""
+    text = shared_file("kneeloads/PS/model/GC5.osim").read_text()
+    first = re.search(r'<WrapCylinder name="\w+_l"', text).start()   # a left-leg cylinder
+    end = text.index("</WrapCylinder>", first)
+    text = (text[:first] + "<WrapTorus" + text[first + len("<WrapCylinder"):end]
+            + "</WrapTorus>" + text[end + len("</WrapCylinder>"):])
+    bad = tmp_path / "torus.osim"
+    bad.write_text(text)
+    with pytest.raises(InputError, match=r"torus.osim: muscle '\w+_l': wrap object .* is a "
+                                         r"WrapTorus: only cylinders, spheres and ellipsoids"):
+        osim_muscles(read_osim(bad), Side.LEFT, load_model_description())
 
 
 def test_subject_model_from_a_study_config(tmp_path, shared_file):
