@@ -15,7 +15,9 @@ A segment with a wrapping surface (:attr:`LowerLimbModel.wraps`, :mod:`cosim.msk
 runs ``p_a -> t_1``, over the surface, ``t_2 -> p_b`` when the straight line would enter it: its
 length is the wrapped one and, the tangent points moving with the wrapping body to first order,
 it adds ``u_1^T (J_t1 - J_a) + u_2^T (J_b - J_t2)`` to ``dL/dq`` and pulls the wrapping body at
-``t_1`` and ``t_2``.
+``t_1`` and ``t_2``. Several surfaces in contact on one segment (e.g. GC5's gastrocnemii over
+two femoral cylinders) are passed in their order, ``p_a -> surface 1 -> surface 2 -> p_b``,
+each straight piece adding its ``u^T (J_end - J_start)``.
 """
 
 import numpy as np
@@ -41,20 +43,23 @@ class MuscleGeometry:
     moment_arms : (nv, m) ``r = -dL/dq`` [m or -], only when Jacobians were requested.
     wrap_active : (W,) whether each of ``lm.wraps`` is in contact.
     wrap_points : (W, 2, 3) tangent points ``t_1``, ``t_2`` [m].
-    wrap_directions : (W, 2, 3) unit vectors ``p_a -> t_1`` and ``t_2 -> p_b``.
+    wrap_directions : (W, 2, 3) unit vectors of the straight pieces into ``t_1`` and out of
+        ``t_2`` (``p_a -> t_1`` and ``t_2 -> p_b`` for a single surface on its segment).
+    wrap_order : indices of the wraps in contact, in path order.
     """
 
     __slots__ = ("directions", "lengths", "moment_arms", "points", "wrap_active",
-                 "wrap_directions", "wrap_points")
+                 "wrap_directions", "wrap_order", "wrap_points")
 
     def __init__(self, points, lengths, directions, moment_arms, wrap_active=None,
-                 wrap_points=None, wrap_directions=None):
+                 wrap_points=None, wrap_directions=None, wrap_order=()):
         self.points, self.lengths = points, lengths
         self.directions, self.moment_arms = directions, moment_arms
         self.wrap_active = np.zeros(0, bool) if wrap_active is None else wrap_active
         self.wrap_points = np.zeros((0, 2, 3)) if wrap_points is None else wrap_points
         self.wrap_directions = (np.zeros((0, 2, 3)) if wrap_directions is None
                                 else wrap_directions)
+        self.wrap_order = tuple(wrap_order)
 
 
 def _world_points(lm: LowerLimbModel, data: pin.Data) -> NDArray[np.float64]:
@@ -94,10 +99,20 @@ def muscle_geometry(lm: LowerLimbModel, data: pin.Data, q: ArrayLike,
             w_pts[k] = wrapped.t1, wrapped.t2
             w_dir[k] = [(wrapped.t1 - pa) / np.linalg.norm(wrapped.t1 - pa),
                         (pb - wrapped.t2) / np.linalg.norm(pb - wrapped.t2)]
+    chains: dict[int, list[int]] = {}
     if n_w:
         _resolve_wraps(lm, w_active, w_len - seg_len[[w.segment for w in lm.wraps]])
         for k in np.flatnonzero(w_active):
-            seg_len[lm.wraps[k].segment] = w_len[k]
+            chains.setdefault(lm.wraps[k].segment, []).append(int(k))
+        for seg, ks in chains.items():
+            if len(ks) == 1:
+                seg_len[seg] = w_len[ks[0]]
+            else:  # several surfaces on one piece: the path over all of them, in the order
+                # their single wraps touch it (the mid-points of their tangent points)
+                pa, pb = p[lm.segment_from[seg]], p[lm.segment_to[seg]]
+                ks.sort(key=lambda k: float((w_pts[k].mean(axis=0) - pa) @ (pb - pa)))
+                seg_len[seg], chains[seg] = _chain(lm, data, ks, pa, pb, w_active, w_pts,
+                                                   w_dir)
     lengths = lm.segment_matrix @ seg_len
     arms = None
     if jacobians:
@@ -112,20 +127,62 @@ def muscle_geometry(lm: LowerLimbModel, data: pin.Data, q: ArrayLike,
         # J_p = J_lin - [r]_x J_ang = J_lin + J_ang x r (column-wise cross product)
         jp = jl + cross3(ja.transpose(0, 2, 1), r[:, None, :]).transpose(0, 2, 1)
         g = np.einsum("si,sik->sk", u, jp[lm.segment_to] - jp[lm.segment_from])
-        for k in np.flatnonzero(w_active):
-            w = lm.wraps[k]
-            o = data.oMi[w.joint].translation
-            jw = jac[w.joint]
-            jt = [jw[:3] + cross3(jw[3:].T, t - o).T for t in w_pts[k]]
-            g[w.segment] = (w_dir[k, 0] @ (jt[0] - jp[lm.segment_from[w.segment]])
-                            + w_dir[k, 1] @ (jp[lm.segment_to[w.segment]] - jt[1]))
+        for seg, ks in chains.items():  # straight pieces p_a -> t_1 ~ t_2 -> ... -> p_b
+            before, total = jp[lm.segment_from[seg]], 0.0
+            for k in ks:
+                w = lm.wraps[k]
+                o = data.oMi[w.joint].translation
+                jw = jac[w.joint]
+                jt = [jw[:3] + cross3(jw[3:].T, t - o).T for t in w_pts[k]]
+                total = total + w_dir[k, 0] @ (jt[0] - before)
+                before = jt[1]
+            g[seg] = total + w_dir[ks[-1], 1] @ (jp[lm.segment_to[seg]] - before)
         arms = -(lm.segment_matrix @ g).T
-    return MuscleGeometry(p, lengths, u, arms, w_active, w_pts, w_dir)
+    return MuscleGeometry(p, lengths, u, arms, w_active, w_pts, w_dir,
+                          [k for ks in chains.values() for k in ks])
+
+
+def _chain(lm: LowerLimbModel, data: pin.Data, ks: list[int], pa: NDArray, pb: NDArray,
+           active: NDArray, pts: NDArray, dirs: NDArray, max_sweeps: int = 50):
+    """Shortest path from ``pa`` to ``pb`` over the surfaces ``ks`` in their order (block
+    coordinate descent: each surface's exact wrap between the neighbouring tangent points, swept
+    until the length changes by less than 1e-13 m); a surface the path stops touching drops
+    out. Updates ``active``, ``pts``, ``dirs`` in place; returns the length and the surfaces
+    that act."""
+    ks = list(ks)
+    length = np.inf
+    for _ in range(max_sweeps):
+        total, kept = 0.0, []
+        for i, k in enumerate(ks):
+            start = pa if not kept else pts[kept[-1], 1]
+            end = pb if i == len(ks) - 1 else pts[ks[i + 1], 0]
+            w = _wrap(lm.wraps[k], data.oMi[lm.wraps[k].joint], start, end)
+            if not w.active:
+                active[k] = False
+                continue
+            pts[k] = w.t1, w.t2
+            d_in = w.t1 - start
+            total += w.length_m - np.linalg.norm(end - w.t2)   # up to and over this surface
+            dirs[k, 0] = d_in / np.linalg.norm(d_in)
+            kept.append(k)
+        if not kept:
+            return float(np.linalg.norm(pb - pa)), []
+        for a, b in zip(kept[:-1], kept[1:], strict=True):
+            d = pts[b, 0] - pts[a, 1]
+            dirs[a, 1] = d / np.linalg.norm(d)
+        last = pb - pts[kept[-1], 1]
+        dirs[kept[-1], 1] = last / np.linalg.norm(last)
+        total += float(np.linalg.norm(last))
+        converged = abs(total - length) < 1e-13 and kept == ks
+        length, ks = total, kept
+        if converged:
+            break
+    return length, ks
 
 
 def _resolve_wraps(lm: LowerLimbModel, active: NDArray, increase: NDArray) -> None:
-    """Keep one wrap per group (the smallest length increase) and per segment (the largest),
-    in place on ``active``."""
+    """Keep one wrap per group (the smallest length increase), in place on ``active``; the
+    wraps of different groups on one segment all act, in their order (:func:`_chain`)."""
     best: dict = {}
     for k in np.flatnonzero(active):
         key = lm.wraps[k].group
@@ -134,15 +191,6 @@ def _resolve_wraps(lm: LowerLimbModel, active: NDArray, increase: NDArray) -> No
     for k in np.flatnonzero(active):
         key = lm.wraps[k].group
         if key and best[key] != k:
-            active[k] = False
-    per_segment: dict = {}
-    for k in np.flatnonzero(active):
-        s = lm.wraps[k].segment
-        if s not in per_segment or increase[k] > increase[per_segment[s]]:
-            per_segment[s] = k
-    keep = set(per_segment.values())
-    for k in np.flatnonzero(active):
-        if k not in keep:
             active[k] = False
 
 
@@ -189,12 +237,15 @@ def muscle_joint_forces(lm: LowerLimbModel, data: pin.Data, geometry: MuscleGeom
     ja, jb = lm.point_joint[lm.segment_from], lm.point_joint[lm.segment_to]
     n = lm.model.njoints
     world = np.zeros((n, 6))  # force and moment about the world origin
-    wrapped = [k for k in range(len(lm.wraps)) if geometry.wrap_active[k]]
     f_a, f_b = f_seg.copy(), -f_seg  # on the first and second point's body
-    for k in wrapped:
+    first = set()
+    for k in geometry.wrap_order:  # path order: a segment's first surface sets f_a, last f_b
         w = lm.wraps[k]
         f1, f2 = tension[w.segment] * geometry.wrap_directions[k]
-        f_a[w.segment], f_b[w.segment] = f1, -f2
+        if w.segment not in first:
+            f_a[w.segment] = f1
+            first.add(w.segment)
+        f_b[w.segment] = -f2
         t1, t2 = geometry.wrap_points[k]
         world[w.joint] += np.hstack([f2 - f1, cross3(t2, f2) - cross3(t1, f1)])
     np.add.at(world, ja, np.hstack([f_a, cross3(pa, f_a)]))

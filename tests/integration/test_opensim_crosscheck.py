@@ -2,14 +2,16 @@
 
 OpenSim's wheel bundles its own CasADi, which clashes with the ``casadi`` package cosim uses
 (undefined symbols whichever is imported first), so OpenSim runs in a subprocess that does not
-import cosim and returns its muscle-tendon lengths as JSON.
+import cosim and returns its muscle-tendon lengths and moment arms as JSON.
 """
 
 import importlib.util
 import json
 import subprocess
 import sys
+from xml.etree import ElementTree
 
+import numpy as np
 import pytest
 
 from cosim.core.frames import Side
@@ -18,18 +20,20 @@ from cosim.msk.model_description import load_model_description
 from cosim.msk.muscles import muscle_geometry
 from cosim.msk.osim import read_osim
 from cosim.msk.osim_muscles import subject_model_settings, with_osim_muscles
+from cosim.msk.readers.storage import coordinates_in_si, read_mot
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("opensim") is None,
                                 reason="opensim not installed (pip install .[opensim])")
 
 NEUTRAL = (0.0, 0.0, 0.0, 0.0, 0.03, 0.0)
 
-_OPENSIM_LENGTHS = """
+_OPENSIM_PATHS = """
 import json, sys
 import opensim
 model = opensim.Model(sys.argv[1])
 state = model.initSystem()
 coords = model.getCoordinateSet()
+arms_of = json.loads(sys.argv[3])
 out = []
 for pose in json.loads(sys.argv[2]):
     for i in range(coords.getSize()):
@@ -38,41 +42,115 @@ for pose in json.loads(sys.argv[2]):
         coords.get(name).setValue(state, value, False)
     model.realizePosition(state)
     muscles = model.getMuscles()
-    out.append({muscles.get(i).getName(): muscles.get(i).getLength(state)
-                for i in range(muscles.getSize())})
-print("LENGTHS " + json.dumps(out))
+    row = {}
+    for i in range(muscles.getSize()):
+        m = muscles.get(i)
+        row[m.getName()] = [m.getLength(state)] + [m.getGeometryPath().computeMomentArm(
+            state, coords.get(c)) for c in arms_of]
+    out.append(row)
+print("PATHS " + json.dumps(out))
 """
 
+#: components of OpenSim-JAM models that the PyPI OpenSim has no plugin for (not muscles)
+_JAM_ONLY = ("Blankevoort1991Ligament", "Smith2018ArticularContactForce", "Smith2018ContactMesh")
 
-def _opensim_lengths(path, poses):
-    run = subprocess.run([sys.executable, "-c", _OPENSIM_LENGTHS, str(path), json.dumps(poses)],
-                         capture_output=True, text=True, timeout=300)
-    line = [ln for ln in run.stdout.splitlines() if ln.startswith("LENGTHS ")]
+
+def _opensim_paths(path, poses, arm_coordinates):
+    """Per pose ``{muscle: [length, moment arms about arm_coordinates...]}`` from OpenSim."""
+    run = subprocess.run([sys.executable, "-c", _OPENSIM_PATHS, str(path), json.dumps(poses),
+                          json.dumps(list(arm_coordinates))],
+                         capture_output=True, text=True, timeout=600)
+    line = [ln for ln in run.stdout.splitlines() if ln.startswith("PATHS ")]
     assert run.returncode == 0 and line, run.stderr[-2000:]
-    return json.loads(line[-1][len("LENGTHS "):])
+    return json.loads(line[-1][len("PATHS "):])
 
 
-def test_gc5_muscle_lengths_equal_opensim_over_hip_and_ankle_motion(shared_file):
-    """GC5.osim's left-leg muscles on the cosim leg, with OpenSim's own wrapping: within 1 mm at
-    hip flexion / extension, adduction, rotation and ankle dorsi- / plantarflexion, except the
-    gastrocnemii, whose single path piece crosses two wrap cylinders in OpenSim (cosim keeps
-    the one in contact that lengthens the path most: within 6 mm). The knee is left at 0: the
-    subject's walker knee translates with flexion, the cosim knee does not."""
+def _without_jam_components(path, tmp_path):
+    tree = ElementTree.parse(path)
+    for parent in tree.iter():
+        for child in [c for c in parent if c.tag in _JAM_ONLY]:
+            parent.remove(child)
+    out = tmp_path / path.name
+    tree.write(out)
+    return out
+
+
+def _gait_poses(shared_file, n: int = 12):
+    """``n`` frames of PS ss1's hip, ankle and subtalar angles [rad] (left leg), knee 0."""
+    table = read_mot(shared_file("kneeloads/PS/ik/PS_ngait_og_ss1_kinematics.mot"))
+    si = coordinates_in_si(table)
+    rows = np.linspace(0, len(si["hip_flexion_l"]) - 1, n).astype(int)
+    names = ("hip_flexion", "hip_adduction", "hip_rotation", "ankle_angle", "subtalar_angle")
+    return [{c: float(si[f"{c}_l"][i]) for c in names} for i in rows]
+
+
+def _compare(lm, poses, reference, osim_names, suffix, arms_of):
+    """Largest |length| and |moment arm| differences [m] per muscle over the poses."""
+    data = lm.model.createData()
+    worst_l, worst_r = {}, {}
+    for pose, ref in zip(poses, reference, strict=True):
+        q = lm.neutral_q()
+        for name, value in pose.items():
+            q[lm.index(name)] = value
+        geo = muscle_geometry(lm, data, q)
+        for k, name in enumerate(lm.muscle_names):
+            length, *arms = ref[name + suffix]
+            worst_l[name] = max(worst_l.get(name, 0.0), abs(geo.lengths[k] - length))
+            ours = [geo.moment_arms[lm.index(c), k] for c in arms_of]
+            worst_r[name] = max(worst_r.get(name, 0.0), max(abs(a - b) for a, b in
+                                                            zip(ours, arms, strict=True)))
+    return worst_l, worst_r
+
+
+ARM_COORDINATES = ("hip_flexion", "hip_adduction", "hip_rotation", "ankle_angle")
+
+
+def test_gc5_muscle_paths_equal_opensim_over_a_gait_trial(shared_file):
+    """GC5.osim's left-leg muscles on the cosim leg, with OpenSim's own wrapping, over 12
+    frames of PS ss1's hip, ankle and subtalar motion (knee at 0: the subject's walker knee
+    translates with flexion, the cosim knee does not): lengths within 1 mm and hip and ankle
+    moment arms within 1 mm, except the gastrocnemii, which cross a shank and a condyle
+    cylinder on one path piece; cosim's path over both is the shortest one, OpenSim's is
+    shorter than over the shank cylinder alone (its multi-wrap and quadrant handling): lengths
+    within 7 mm there."""
     path = shared_file("kneeloads/PS/model/GC5.osim")
     osim = read_osim(path)
     settings = subject_model_settings(path, Side.LEFT)
     d = load_model_description().scaled(75.0, None, settings["segment_lengths_m"],
                                         settings["joint_locations_m"])
     lm = build_model(with_osim_muscles(d, osim, Side.LEFT, NEUTRAL), NEUTRAL)
-    data = lm.model.createData()
-    poses = [{}, {"hip_flexion": 0.5}, {"hip_flexion": -0.2, "hip_adduction": 0.15},
-             {"hip_rotation": 0.25}, {"ankle_angle": 0.3}, {"ankle_angle": -0.35}]
-    reference = _opensim_lengths(path, [{f"{k}_l": v for k, v in p.items()} for p in poses])
-    for pose, lengths in zip(poses, reference, strict=True):
-        q = lm.neutral_q()
-        for name, value in pose.items():
-            q[lm.index(name)] = value
-        geo = muscle_geometry(lm, data, q, jacobians=False)
-        for k, name in enumerate(lm.muscle_names):
-            tol = 6e-3 if name in ("gasmed", "gaslat") else 1e-3
-            assert abs(geo.lengths[k] - lengths[name + "_l"]) < tol, (pose, name)
+    poses = _gait_poses(shared_file)
+    reference = _opensim_paths(path, [{f"{k}_l": v for k, v in p.items()} for p in poses],
+                               [f"{c}_l" for c in ARM_COORDINATES])
+    worst_l, worst_r = _compare(lm, poses, reference, osim.muscles, "_l", ARM_COORDINATES)
+    for name in lm.muscle_names:
+        gastroc = name in ("gasmed", "gaslat")
+        assert worst_l[name] < (7e-3 if gastroc else 1e-3), (name, worst_l[name])
+        assert worst_r[name] < (3e-3 if gastroc else 1e-3), (name, worst_r[name])
+
+
+def test_dm_muscle_paths_equal_opensim_over_a_gait_trial(shared_file, tmp_path):
+    """DM.osim's right-leg muscles (cylinders and ellipsoids) on the cosim leg over the same
+    12 frames of gait (PS ss1's left-leg angles on DM's right leg, knee at 0): lengths and hip
+    and ankle moment arms equal OpenSim's within 2 mm, except the iliacus' moment arms when
+    its brim ellipsoid wraps the second path piece (hip flexed): there cosim's path is 0.6-1.4
+    mm shorter than OpenSim's (cosim's is the shortest over the surface; OpenSim's ellipsoid
+    path is not) and its moment arms up to 5.3 mm larger. OpenSim runs on a copy without the
+    OpenSim-JAM ligament and contact components (no plugin in the PyPI build)."""
+    path = shared_file("kneeloads/DM/DM.osim")
+    osim = read_osim(path)
+    settings = subject_model_settings(path, Side.RIGHT)
+    d = load_model_description().scaled(70.0, None, settings["segment_lengths_m"],
+                                        settings["joint_locations_m"])
+    lm = build_model(with_osim_muscles(d, osim, Side.RIGHT, NEUTRAL), NEUTRAL)
+    poses = [{k: v for k, v in p.items() if k != "subtalar_angle"}
+             for p in _gait_poses(shared_file)]
+    dm_name = {"hip_flexion": "hip_flex_r", "hip_adduction": "hip_add_r",
+               "hip_rotation": "hip_rot_r", "ankle_angle": "ankle_flex_r"}
+    reference = _opensim_paths(_without_jam_components(path, tmp_path),
+                               [{dm_name[k]: v for k, v in p.items()} for p in poses],
+                               [dm_name[c] for c in ARM_COORDINATES])
+    worst_l, worst_r = _compare(lm, poses, reference, osim.muscles, "_r", ARM_COORDINATES)
+    assert max(worst_l.values()) < 2e-3, max(worst_l.items(), key=lambda kv: kv[1])
+    for name, err in worst_r.items():
+        assert err < (6e-3 if name == "iliacus" else 2e-3), (name, err)

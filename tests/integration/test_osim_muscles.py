@@ -122,3 +122,37 @@ def test_muscles_on_unknown_bodies_are_reported(gc5):
     mapping = osim_muscles(osim, Side.LEFT, load_model_description())
     assert mapping.unmapped == ("glmax1_l: bodies ['torso'] have no cosim segment",)
     assert "glmax1" not in {m.name for m in mapping.muscles} and len(mapping.muscles) == 39
+
+
+def test_two_surfaces_on_one_piece_chain_with_exact_moment_arms(gc5):
+    """GC5's gastrocnemii cross a shank and a condyle cylinder on one path piece: both act, in
+    path order, the path is at least as long as over either surface alone, and the moment arms
+    equal central differences of the lengths (1e-6 m) at 10 deg dorsiflexion. (Their path is
+    one piece, origin to calcaneus.)"""
+    import numpy as np
+
+    from cosim.msk.muscles import _wrap, muscle_lengths
+
+    d = load_model_description().scaled(75.0)
+    lm = build_model(with_osim_muscles(d, gc5, Side.LEFT, NEUTRAL), NEUTRAL)
+    q = lm.neutral_q()
+    q[lm.index("ankle_angle")] = np.deg2rad(10.0)
+    data = lm.model.createData()
+    geo = muscle_geometry(lm, data, q)
+    for name in ("gasmed", "gaslat"):
+        k = lm.muscle_names.index(name)
+        mine = [i for i, w in enumerate(lm.wraps) if w.group.startswith(f"{k}:")]
+        assert geo.wrap_active[mine].sum() == 2, name
+        seg = lm.wraps[mine[0]].segment
+        pa, pb = geo.points[lm.segment_from[seg]], geo.points[lm.segment_to[seg]]
+        alone = max(_wrap(lm.wraps[i], data.oMi[lm.wraps[i].joint], pa, pb).length_m
+                    for i in mine)
+        assert geo.lengths[k] >= alone - 1e-12, name
+    h = 1e-6
+    fd = np.zeros_like(geo.moment_arms)
+    for j in range(lm.nq):
+        e = np.zeros(lm.nq)
+        e[j] = h
+        fd[j] = -(muscle_lengths(lm, q + e) - muscle_lengths(lm, q - e)) / (2 * h)
+    cols = [lm.muscle_names.index(n) for n in ("gasmed", "gaslat")]
+    np.testing.assert_allclose(geo.moment_arms[:, cols], fd[:, cols], atol=1e-6)
