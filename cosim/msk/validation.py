@@ -12,7 +12,9 @@ predictions are written to the report (peak values and a CSV). PS has no implant
 the compartment centres and the neutral pose come from the default parametric implant. Every
 configuration has PS's frontal alignment, measured on the static trial
 (``PS/model/Static_for_scaling.trc``, :func:`cosim.msk.alignment.static_alignment`; the value
-is in docs/msk.md).
+is in docs/msk.md). The ground reaction is low-pass filtered at the kinematics' cut-off
+(6 Hz, :class:`cosim.msk.dynamics.FilterSettings`; the cut-off PS's ExternalLoads files give),
+so that joint moments at heel strike carry no filter mismatch (Kristianslund et al. 2012).
 
 Model configurations compared (:data:`CONFIGURATIONS`): the generic model scaled to body mass
 and the reference height, and the model scaled to PS's own segment lengths and hip centre taken
@@ -39,7 +41,8 @@ from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.implant.parametric import build_implant
 from cosim.msk.alignment import static_alignment
-from cosim.msk.grand_challenge import load_grand_challenge_trial
+from cosim.msk.dynamics import FilterSettings
+from cosim.msk.grand_challenge import GrfFilter, load_grand_challenge_trial
 from cosim.msk.knee_cycle import (
     MskResult,
     MskSettings,
@@ -142,7 +145,10 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
                          str(data_dir))
     implant = build_implant(element_size=2e-3)
     centres = compartment_centres(implant.insert)
-    trials = {t: load_grand_challenge_trial(root, "PS", t) for t in
+    # the ground reaction low-passed like the kinematics (matched filtering; PS's
+    # ExternalLoads files give the same 6 Hz for their load kinematics)
+    grf = GrfFilter(FilterSettings().cutoff_Hz)
+    trials = {t: load_grand_challenge_trial(root, "PS", t, grf_filter=grf) for t in
               MEASURED_TRIALS + BLIND_TRIALS}
     side = trials[MEASURED_TRIALS[0]].side
     alignment = {"knee_frontal_offset_m":
@@ -224,7 +230,8 @@ def write_report(scores, results, measured, out_dir, command: str,
         "Aims (knee-loads issue): total RMSE <= 0.35 BW with r >= 0.9; medial and lateral",
         "RMSE <= 0.30 BW. Nothing in the models is calibrated against the measured force.",
         "All configurations have PS's frontal alignment from its static trial (the knee",
-        "centre's offset from the hip-ankle line, `cosim.msk.alignment`, docs/msk.md).",
+        "centre's offset from the hip-ankle line, `cosim.msk.alignment`, docs/msk.md) and",
+        "the ground reaction filtered like the kinematics (6 Hz).",
         "Configurations: `generic` = generic model scaled to body mass, `subject` = scaled to",
         "PS's segment lengths and hip centre from GC5.osim, `osim` = the same with GC5.osim's",
         "own muscles (paths, wraps, parameters; `subject.model`); `-hill` = rigid-tendon Hill",

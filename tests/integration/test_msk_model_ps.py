@@ -60,3 +60,29 @@ def test_knee_cycle_refuses_other_side(implant):
 
     with pytest.raises(InputError, match="left but the implant is a right knee"):
         knee_cycle(generic_gait(n_frames=11, side=Side.LEFT), implant)
+
+
+def test_ps_static_alignment_improves_the_split(data_dir, implant):
+    """PS's left knee sits medial of its hip-ankle line on the static trial (valgus); moving
+    the model's knee there lowers the frontal moment and both the medial and the lateral RMSE
+    against the eTibia on ss1 (docs/msk.md: 0.38 / 0.48 BW straight, 0.28 / 0.39 aligned, GRF
+    at 15 Hz), with the total unchanged within 0.02 BW."""
+    from cosim.msk.alignment import static_alignment
+    from cosim.msk.readers.trc import read_trc
+
+    static = read_trc(data_dir / "kneeloads/PS/model/Static_for_scaling.trc")
+    offset = static_alignment(static, Side.LEFT).knee_offset_m
+    assert 0.0 < offset < 0.02
+    trial = load_grand_challenge_trial(data_dir, "PS", "ss1")
+    m = read_etibia(data_dir)[trial.name].resampled(trial.gait_percent)
+    bw = trial.body_weight_N
+    scores = []
+    for settings in (MskSettings(), MskSettings(knee_frontal_offset_m=offset)):
+        res = analyse_trial(trial, implant.neutral_pose, compartment_centres(implant.insert),
+                            settings)
+        scores.append([rmse(res.force_medial_N, m.medial_N) / bw,
+                       rmse(res.force_lateral_N, m.lateral_N) / bw,
+                       rmse(res.force_magnitude_N, m.total_N) / bw])
+    (med0, lat0, tot0), (med1, lat1, tot1) = scores
+    assert med1 < med0 - 0.05 and lat1 < lat0 - 0.05
+    assert abs(tot1 - tot0) < 0.02
