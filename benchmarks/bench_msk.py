@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from cosim.core.data_dir import find_data_dir
+from cosim.core.frames import Side
 from cosim.msk.dynamics import inverse_dynamics, right_leg_states
 from cosim.msk.generic_gait import generic_gait
 from cosim.msk.knee_cycle import MskSettings, analyse_trial, model_for_trial
@@ -70,7 +71,36 @@ def main(argv=None):
             print(f"ID + SO + reaction, {model.value:12s} {crit.value:24s} {t_all:6.2f} s  "
                   f"ratio to {AIM_S:.0f} s aim {t_all / AIM_S:.2f}  converged "
                   f"{int(res.converged.sum())}/{n}")
+    _subject_model_paths(argv[0] if argv else None, trial, st)
     print(f"pinocchio {pin.__version__}")
+
+
+def _subject_model_paths(data_dir, trial, states):
+    """Moment arms over the trial's states with the muscles of GC5.osim (cylinders, two on the
+    gastrocnemius piece) and DM.osim (cylinders and ellipsoids), one pass each."""
+    from dataclasses import replace
+
+    from cosim.msk.osim_muscles import subject_model_settings
+
+    root = find_data_dir(data_dir)
+    if root is None:
+        return
+    side = {"GC5": trial.side, "DM": Side.RIGHT}
+    for name, rel in (("GC5", "kneeloads/PS/model/GC5.osim"), ("DM", "kneeloads/DM/DM.osim")):
+        path = root / rel
+        if not path.is_file():
+            continue
+        settings = MskSettings(**subject_model_settings(path, side[name]))
+        lm = model_for_trial(replace(trial, side=side[name]), NEUTRAL, settings)
+        data = lm.model.createData()
+        t, geos = _time(lambda lm=lm, data=data: [muscle_geometry(lm, data, q)
+                                                  for q in states.q], 1)
+        kinds = sorted({w.kind.value for w in lm.wraps})
+        active = np.mean([g.wrap_active.sum() for g in geos])
+        n = len(states.q)
+        print(f"moment arms, {name}.osim muscles ({lm.n_muscles}, {len(lm.wraps)} wraps: "
+              f"{', '.join(kinds)}; {active:.1f} in contact per frame) {t:6.2f} s "
+              f"({t / n * 1e3:.1f} ms/frame)")
 
 
 if __name__ == "__main__":

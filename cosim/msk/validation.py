@@ -57,8 +57,8 @@ from cosim.msk.readers.etibia import read_etibia
 from cosim.msk.readers.trc import read_trc
 from cosim.msk.subject import subject_settings_from_osim
 
-__all__ = ["CONFIGURATIONS", "TrialScore", "main", "pearson_r", "rmse", "run_validation",
-           "write_report"]
+__all__ = ["CONFIGURATIONS", "TrialScore", "calibrated_time_shift", "main", "pearson_r", "rmse",
+           "run_validation", "write_report"]
 
 log = logging.getLogger(__name__)
 
@@ -183,6 +183,27 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
                                          float(np.abs(res.reserve_Nm).max()),
                                          f"{int(res.converged.sum())}/{len(res.converged)}"))
     return scores, results, measured, contributions
+
+
+#: candidate delays of the prediction for :func:`calibrated_time_shift` [% of the cycle]
+SHIFTS_PERCENT = tuple(np.arange(-4.0, 8.01, 0.5))
+
+
+def calibrated_time_shift(results, measured, configuration: str,
+                          calibration_trial: str = MEASURED_TRIALS[0]):
+    """The delay of the predicted total force (in % of the cycle, the prediction resampled at
+    ``g - shift``) that minimises its RMSE on ``calibration_trial`` only, and the RMSE [BW] and
+    r of every measured trial with that delay: the eTibia cycle's time base is not documented,
+    so this measures how much of the error is timing. Returns ``(shift, {trial: (rmse, r)})``.
+    """
+    def scored(trial: str, shift: float):
+        res, m = results[(configuration, trial)], measured[trial]
+        g = np.asarray(res.gait_percent)
+        p = np.interp(g - shift, g, res.force_magnitude_N)
+        return rmse(p, m.total_N) / res.body_weight_N, pearson_r(p, m.total_N)
+
+    best = min(SHIFTS_PERCENT, key=lambda s: scored(calibration_trial, s)[0])
+    return float(best), {t: scored(t, best) for t in MEASURED_TRIALS}
 
 
 def _figure(results, measured, configuration: str, path: Path) -> None:
@@ -326,6 +347,10 @@ def main(argv=None) -> int:
     for s in scores:
         print(f"{s.configuration:15s} {s.trial:5s} RMSE {s.rmse_bw:.2f} BW  r {s.r:.2f}  "
               f"peak {s.peak_predicted_bw:.2f} / {s.peak_measured_bw:.2f} BW")
+    for conf in dict.fromkeys(s.configuration for s in scores):
+        shift, shifted = calibrated_time_shift(results, measured, conf)
+        print(f"{conf:15s} delay calibrated on {MEASURED_TRIALS[0]}: {shift:+.1f} %  " + "  ".join(
+            f"{t} RMSE {e:.2f} BW r {r:.2f}" for t, (e, r) in shifted.items()))
     path = write_report(scores, results, measured, args.out,
                         "python -m cosim.msk.validation --data-dir <data> --out docs",
                         contributions)
