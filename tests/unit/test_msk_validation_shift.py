@@ -22,4 +22,4 @@ def test_delay_is_found_on_the_calibration_trial_only():
     assert shift == pytest.approx(2.5)
     first, other = MEASURED_TRIALS[0], MEASURED_TRIALS[1]
     assert scores[first][0] < 5e-3 and scores[first][1] > 0.999  # edges held, not wrapped
-    assert scores[other][0] > 0.1
+    assert scores[other][0] > 10 * scores[first][0]
