@@ -1,9 +1,9 @@
 """Muscles of a subject's OpenSim model on the cosim lower limb (``subject.model: PATH.osim``).
 
 :func:`with_osim_muscles` replaces the muscles of a (scaled) :class:`ModelDescription` by those
-of one leg of an :class:`~cosim.msk.osim.OsimModel`: path points, cylinder and sphere wrap
-objects, F0, optimal fibre length, tendon slack length, pennation and maximum contraction
-velocity, as the file gives them (no further scaling).
+of one leg of an :class:`~cosim.msk.osim.OsimModel`: path points, cylinder, sphere and
+ellipsoid wrap objects, F0, optimal fibre length, tendon slack length, pennation and maximum
+contraction velocity, as the file gives them (no further scaling).
 
 Mapping. OpenSim bodies map onto cosim segments by name (``pelvis``; ``femur_<s>``, ``patella_
 <s>``, ``tibia_<s>``, ``talus_<s>``, ``calcn_<s>``; ``toes_<s>`` onto the calcaneus with the
@@ -19,7 +19,7 @@ smallest length increase wraps (OpenSim's rule); a cylinder's axis is its frame'
 
 Reported, not silently dropped (:class:`OsimMuscleMapping`): muscles of the leg with points on
 a body that has no cosim segment. Refused with one :class:`InputError` naming the muscle and
-the file: conditional or moving path points, ellipsoid and torus wrap objects, a wrap object
+the file: conditional or moving path points, torus wrap objects, a wrap object
 that is not in the file.
 
 Potential pitfalls: OpenSim cylinders are finite, these are infinite; where the subject model's

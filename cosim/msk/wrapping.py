@@ -1,5 +1,5 @@
-"""Muscle paths over wrapping surfaces: the shortest path from ``p`` to ``q`` around a cylinder
-or a sphere (world frame, metres).
+"""Muscle paths over wrapping surfaces: the shortest path from ``p`` to ``q`` around a cylinder,
+a sphere or an ellipsoid (world frame, metres).
 
 Circle (the planar problem both reduce to; circle at the origin, radius ``R``, ``|p|, |q| > R``):
 the path is the tangent from ``p``, an arc and the tangent to ``q``. With ``alpha`` the polar
@@ -22,13 +22,15 @@ Sphere (centre ``c``): the great circle in the plane through ``c``, ``p`` and ``
 Ellipsoid (centre ``c``, semi-axis vectors the columns of ``A``; surface ``x = c + A n``,
 ``|n| = 1``): no closed form. In the scaled coordinates ``x' = A^-1 (x - c)`` the ellipsoid is
 the unit sphere and straight lines stay straight, so the wrap is active exactly when the scaled
-segment enters the unit ball. The surface path is the curve ``x(s) = c + A P(s) / |P(s)|``,
-``P`` a Bernstein polynomial of degree 6 in ``s`` in [0, 1] whose control points start on the
-scaled sphere's great-circle wrap; the total length (tangent from ``p`` to ``x(0)``, the curve
-sampled at ``n`` points, tangent from ``x(1)`` to ``q``) is minimised over the control points
-(L-BFGS, analytic gradient) and reported with Richardson extrapolation of the sampled length
-(``n`` and ``2n`` points, error O(n^-4)). The ends ``x(0)``, ``x(1)`` are the tangent points.
-The family holds the sphere's great circle exactly, so equal radii give the sphere's path.
+segment enters the unit ball; the sphere's great-circle wrap there is the starting path.
+Tangency is affine-invariant, so the tangent point from ``p`` lies on its scaled horizon, the
+circle ``n . p' = 1``: one angle per tangent point, and the straight pieces touch the surface
+without crossing it. Between the tangent points the path is the surface curve ``x(s) = c + A
+P(s) / |P(s)|``, ``P`` a Bernstein polynomial (degree 5) whose end control points are the
+tangent points; the total length (two tangents and the curve's length by Gauss-Legendre
+quadrature of its speed ``|A (I - n n^T) P' / |P||``) is minimised over the two angles and the
+inner control points (BFGS, analytic gradient). The family holds the great circle exactly, so
+equal radii give the sphere's path; a path in a plane of symmetry gives the ellipse's.
 
 Moment arms: the path length is a minimum over the tangent points ``t_1``, ``t_2`` on the
 surface, so to first order it changes as if they were fixed on the wrapping body (envelope
@@ -38,7 +40,10 @@ theorem): ``dL = u_1 . (dt_1 - dp) + u_2 . (dq - dt_2)`` with ``u_1 = (t_1 - p) 
 
 Potential pitfalls: a point inside the surface, or a straight line that misses it, gives no
 wrap (the path is then straight even on the ``side`` it should not cross); a cylinder is
-infinite (OpenSim's cylinder length is not applied).
+infinite (OpenSim's cylinder length is not applied). An ellipsoid path is the local minimum
+reached from the scaled sphere's path (the side rule applies there), a small optimisation per
+call (tens of milliseconds on a loaded machine, no warm start between frames); OpenSim's own
+ellipsoid paths are not always the shortest (docs/msk.md).
 """
 
 from dataclasses import dataclass
