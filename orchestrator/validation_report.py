@@ -18,7 +18,13 @@ import numpy as np
 
 from cosim.core.errors import InputError
 from cosim.msk.knee_cycle import MskResult
-from cosim.msk.validation import BLIND_TRIALS, CONFIGURATIONS, MEASURED_TRIALS, run_validation
+from cosim.msk.validation import (
+    BLIND_TRIALS,
+    CONFIGURATIONS,
+    MEASURED_TRIALS,
+    calibrated_time_shift,
+    run_validation,
+)
 
 __all__ = ["FDK_MARKER", "main", "write_report"]
 
@@ -73,6 +79,9 @@ def write_report(scores, results, measured, out_dir, command: str,
         "parametric insert (PS has no implant geometry). Forces in body weights (BW, 75 kg).",
         "Aims (knee-loads issue): total RMSE <= 0.35 BW with r >= 0.9; medial and lateral",
         "RMSE <= 0.30 BW. Nothing in the models is calibrated against the measured force.",
+        "All configurations have PS's frontal alignment from its static trial (the knee",
+        "centre's offset from the hip-ankle line, `cosim.msk.alignment`, docs/msk.md) and",
+        "the ground reaction filtered like the kinematics (6 Hz).",
         "Configurations: `generic` = generic model scaled to body mass, `subject` = scaled to",
         "PS's segment lengths and hip centre from GC5.osim, `osim` = the same with GC5.osim's",
         "own muscles (paths, wraps, parameters; `subject.model`); `-hill` = rigid-tendon Hill",
@@ -114,7 +123,7 @@ def write_report(scores, results, measured, out_dir, command: str,
               "DOFs held), no ligaments, straight muscle lines except the iliopsoas over the "
               "pelvic brim, Hill muscles only in the `-hill` configurations and with derived "
               "tendon slack lengths, generic muscle geometry scaled per segment (not the "
-              "subject model's paths), neutral frontal alignment, and a parametric insert in "
+              "subject model's paths), and a parametric insert in "
               "place of PS's unknown implant for the medial / lateral split.", ""]
     lines += ["## Blind predictions (no measurement published): ss9, ss11", "",
               "| configuration | trial | peak total [BW] | at gait [%] | peak medial [BW] | "
@@ -167,6 +176,10 @@ def main(argv=None) -> int:
     for s in scores:
         print(f"{s.configuration:15s} {s.trial:5s} RMSE {s.rmse_bw:.2f} BW  r {s.r:.2f}  "
               f"peak {s.peak_predicted_bw:.2f} / {s.peak_measured_bw:.2f} BW")
+    for conf in dict.fromkeys(s.configuration for s in scores):
+        shift, shifted = calibrated_time_shift(results, measured, conf)
+        print(f"{conf:15s} delay calibrated on {MEASURED_TRIALS[0]}: {shift:+.1f} %  " + "  ".join(
+            f"{t} RMSE {e:.2f} BW r {r:.2f}" for t, (e, r) in shifted.items()))
     path = write_report(scores, results, measured, args.out, COMMAND, contributions)
     print(f"wrote {path}")
     return 0

@@ -9,7 +9,12 @@ joint reaction, like the eTibia's ``F_total_magnitude_N``; and the medial / late
 compared with the measurement over 0-100 % of the gait cycle, resampled to the trial's frames:
 RMSE in body weights and Pearson's r. Trials ss9 and ss11 have no published measurement: their
 predictions are written to the report (peak values and a CSV). PS has no implant geometry, so
-the compartment centres and the neutral pose come from the default parametric implant.
+the compartment centres and the neutral pose come from the default parametric implant. Every
+configuration has PS's frontal alignment, measured on the static trial
+(``PS/model/Static_for_scaling.trc``, :func:`cosim.msk.alignment.static_alignment`; the value
+is in docs/msk.md). The ground reaction is low-pass filtered at the kinematics' cut-off
+(6 Hz, :class:`cosim.msk.dynamics.FilterSettings`; the cut-off PS's ExternalLoads files give),
+so that joint moments at heel strike carry no filter mismatch (Kristianslund et al. 2012).
 
 Model configurations compared (:data:`CONFIGURATIONS`): the generic model scaled to body mass
 and the reference height, and the model scaled to PS's own segment lengths and hip centre taken
@@ -33,7 +38,9 @@ import numpy as np
 from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.implant.parametric import build_implant
-from cosim.msk.grand_challenge import load_grand_challenge_trial
+from cosim.msk.alignment import static_alignment
+from cosim.msk.dynamics import FilterSettings
+from cosim.msk.grand_challenge import GrfFilter, load_grand_challenge_trial
 from cosim.msk.knee_cycle import (
     MskSettings,
     analyse_trial,
@@ -44,16 +51,19 @@ from cosim.msk.optimisation import MuscleModel, Recruitment, StaticOptimisationS
 from cosim.msk.osim import read_osim
 from cosim.msk.osim_muscles import subject_model_settings
 from cosim.msk.readers.etibia import read_etibia
+from cosim.msk.readers.trc import read_trc
 from cosim.msk.subject import subject_settings_from_osim
 
-__all__ = ["BLIND_TRIALS", "CONFIGURATIONS", "MEASURED_TRIALS", "TrialScore", "pearson_r", "rmse",
-           "run_validation"]
+__all__ = ["BLIND_TRIALS", "CONFIGURATIONS", "MEASURED_TRIALS", "PS_STATIC", "TrialScore",
+           "calibrated_time_shift", "pearson_r", "rmse", "run_validation"]
 
 log = logging.getLogger(__name__)
 
 MEASURED_TRIALS = ("ss1", "ss3", "ss8")
 BLIND_TRIALS = ("ss9", "ss11")
 GC5_OSIM = Path("kneeloads/PS/model/GC5.osim")
+#: PS's static trial: the frontal alignment of the instrumented leg (cosim.msk.alignment)
+PS_STATIC = Path("kneeloads/PS/model/Static_for_scaling.trc")
 
 #: name -> (geometry: "generic" | "subject" | "osim", recruitment criterion, muscle model);
 #: "subject": PS's segment lengths and hip centre from GC5.osim, generic muscles; "osim": the
@@ -130,12 +140,18 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
                          str(data_dir))
     implant = build_implant(element_size=2e-3)
     centres = compartment_centroids(implant.insert)
-    trials = {t: load_grand_challenge_trial(root, "PS", t) for t in
+    # the ground reaction low-passed like the kinematics (matched filtering; PS's
+    # ExternalLoads files give the same 6 Hz for their load kinematics)
+    grf = GrfFilter(FilterSettings().cutoff_Hz)
+    trials = {t: load_grand_challenge_trial(root, "PS", t, grf_filter=grf) for t in
               MEASURED_TRIALS + BLIND_TRIALS}
     side = trials[MEASURED_TRIALS[0]].side
-    geometry = {"generic": {}, "subject": subject_settings_from_osim(read_osim(root / GC5_OSIM),
-                                                                     side),
-                "osim": subject_model_settings(root / GC5_OSIM, side)}
+    alignment = {"knee_frontal_offset_m":
+                 static_alignment(read_trc(root / PS_STATIC), side).knee_offset_m}
+    geometry = {"generic": alignment,
+                "subject": {**subject_settings_from_osim(read_osim(root / GC5_OSIM), side),
+                            **alignment},
+                "osim": {**subject_model_settings(root / GC5_OSIM, side), **alignment}}
     etibia = read_etibia(root)
     measured = {t: etibia[trials[t].name].resampled(trials[t].gait_percent)
                 for t in MEASURED_TRIALS}
@@ -162,3 +178,25 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS)):
                                          float(np.abs(res.reserve_Nm).max()),
                                          f"{int(res.converged.sum())}/{len(res.converged)}"))
     return scores, results, measured, contributions
+
+
+#: candidate delays of the prediction for :func:`calibrated_time_shift` [% of the cycle]
+SHIFTS_PERCENT = tuple(np.arange(-4.0, 8.01, 0.5))
+
+
+def calibrated_time_shift(results, measured, configuration: str,
+                          calibration_trial: str = MEASURED_TRIALS[0]):
+    """The delay of the predicted total force (in % of the cycle, the prediction resampled at
+    ``g - shift``) that minimises its RMSE on ``calibration_trial`` only, and the RMSE [BW] and
+    r of every measured trial with that delay: the eTibia cycle's time base is not documented,
+    so this measures how much of the error is timing. Returns ``(shift, {trial: (rmse, r)})``.
+    """
+    def scored(trial: str, shift: float):
+        res, m = results[(configuration, trial)], measured[trial]
+        g = np.asarray(res.gait_percent)
+        p = np.interp(g - shift, g, res.force_magnitude_N)
+        return rmse(p, m.total_N) / res.body_weight_N, pearson_r(p, m.total_N)
+
+    best = min(SHIFTS_PERCENT, key=lambda s: scored(calibration_trial, s)[0])
+    return float(best), {t: scored(t, best) for t in MEASURED_TRIALS}
+
