@@ -262,6 +262,13 @@ class SubjectConfig(_Section):
                           "pennation) replace the generic ones and its segment lengths and hip "
                           "centre scale the model (cosim.msk.osim_muscles). Relative to the "
                           "config file. Default: none (the generic muscles).")
+    scale_setup_path: Path | None = Field(
+        None, description="OpenSim ScaleTool setup .xml: subject.model (then a generic model) "
+                          "is scaled by its measurements from its static marker file (relative "
+                          "to the setup; lab_frame) and its mass, written to "
+                          "DIR/subject/<model>_scaled.osim and used as the subject model "
+                          "(orchestrator.subject_model). Relative to the config file. Default: "
+                          "none (subject.model as it is).")
 
     ik_model_path: Path | None = Field(
         None, description="OpenSim model .osim with the marker set that marker IK solves "
@@ -287,6 +294,8 @@ class SubjectConfig(_Section):
 
     @model_validator(mode="after")
     def _opensim_files(self):
+        if self.scale_setup_path is not None and self.model is None:
+            raise ValueError("scale_setup_path needs model (the generic .osim to scale)")
         if self.trial_source is TrialSource.OPENSIM:
             if (self.ik_path is None) == (self.markers_path is None):
                 raise ValueError("trial_source 'opensim' needs exactly one of ik_path and "
@@ -577,9 +586,9 @@ def _resolve_paths(config: StudyConfig, base: Path) -> StudyConfig:
                                  "articular_paths": [fix(p) for p in c.articular_paths]})
     implant = c
     subject = config.subject.model_copy(update={
-        k: fix(getattr(config.subject, k)) for k in ("data_dir", "model", "ik_model_path",
-                                                     "markers_path", "ik_path", "grf_path",
-                                                     "external_loads_path")})
+        k: fix(getattr(config.subject, k)) for k in ("data_dir", "model", "scale_setup_path",
+                                                     "ik_model_path", "markers_path", "ik_path",
+                                                     "grf_path", "external_loads_path")})
     load = config.load.model_copy(update={"csv_path": fix(config.load.csv_path)})
     return config.model_copy(update={"implant": implant, "subject": subject, "load": load})
 

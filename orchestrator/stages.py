@@ -17,6 +17,7 @@ import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 
 from cosim import contact, implant, wear
 from cosim.core.data_dir import find_data_dir
@@ -37,6 +38,7 @@ from orchestrator.config import (
     StudyConfig,
     TrialSource,
 )
+from orchestrator.subject_model import with_scaled_subject
 
 __all__ = ["LoadSourceFn", "Stages", "build_stages"]
 
@@ -313,13 +315,16 @@ def _load_source(config: StudyConfig, contact_settings, side: Side) -> LoadSourc
     return driver_loads
 
 
-def build_stages(config: StudyConfig) -> Stages:
+def build_stages(config: StudyConfig, subject_dir: Path | None = None) -> Stages:
     """Build the implant, the load source and the contact and wear settings of a study.
+    ``subject_dir``: where a scaled subject model is written
+    (:func:`orchestrator.subject_model.with_scaled_subject`).
 
     Raises
     ------
     InputError : an option name or value is not accepted by its stage.
     """
+    config = with_scaled_subject(config, subject_dir)
     cc = config.contact
     contact_settings = _settings(contact.ContactSettings, {
         "law": cc.law.value,

@@ -292,7 +292,7 @@ def _run_locked(config: StudyConfig, config_text: str, out_dir: Path, resume: bo
     inputs = input_digest(config)
     if resuming:
         _check_resume(results, config, inputs)
-    stages = stages or build_stages(config)
+    stages = stages or build_stages(config, out_dir / "subject")
     insert0 = stages.implant.insert
     if resuming:
         _check_initial_insert(results, insert0)

@@ -8,9 +8,14 @@ uniform scaling of each body the measurement names.
 
 Scaled model (:func:`scaled_model`), body by body with factor ``s`` (1 for bodies not
 named): joint frame offsets in the parent / child body times the parent / child factor,
-CustomJoint translation functions times the parent factor, centre of mass, markers and path
-points times ``s``; masses times ``M / sum(m)`` when a subject mass ``M`` is given (the mass
-distribution kept), inertia times that mass ratio and ``s^2``.
+CustomJoint translation functions times the parent factor, centre of mass, markers, path
+points (a moving point's location functions) and wrap objects (position, radius, length,
+dimensions) times ``s``; masses times ``M / sum(m)`` when a subject mass ``M`` is given (the
+mass distribution kept), inertia times that mass ratio and ``s^2``; each muscle's optimal
+fibre and tendon slack lengths, and each ligament's slack length, times its path length ratio
+``l_scaled / l`` at the default pose (straight segments; ScaleTool keeps their share of the
+path).
+:func:`cosim.msk.readers.scaled_osim.write_scaled_osim` writes the same model as an ``.osim``.
 
 Marker placement (:func:`placed_markers`): each tracked marker moved to the mean, over the
 trial's frames where it is seen, of its measured position expressed in its body frame at the
@@ -26,7 +31,7 @@ import pinocchio as pin
 from cosim.core.errors import InputError
 from cosim.msk.ik import IkResult
 from cosim.msk.ik_model import IkModel
-from cosim.msk.osim import OsimModel, PathPoint
+from cosim.msk.osim import OsimModel, OsimWrapObject, PathPoint
 from cosim.msk.osim_functions import FunctionKind, OsimFunction
 from cosim.msk.readers.scale_setup import ScaleMeasurement
 from cosim.msk.readers.trc import MarkerData
@@ -86,8 +91,20 @@ def _scaled_frame(m: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
+def _times(fn: OsimFunction | None, s: float) -> OsimFunction | None:
+    if fn is None or s == 1.0:
+        return fn
+    return OsimFunction(FunctionKind.MULTIPLIER, np.zeros(0), scale=s, inner=fn)
+
+
 def _scaled_point(p: PathPoint, s: float) -> PathPoint:
-    return replace(p, location_m=np.asarray(p.location_m) * s, frame_M=_scaled_frame(p.frame_M, s))
+    return replace(p, location_m=np.asarray(p.location_m) * s, frame_M=_scaled_frame(p.frame_M, s),
+                   moving=tuple(_times(fn, s) for fn in p.moving))
+
+
+def _scaled_wrap(w: OsimWrapObject, s: float) -> OsimWrapObject:
+    return replace(w, body_M_wrap=_scaled_frame(w.body_M_wrap, s), radius_m=w.radius_m * s,
+                   length_m=w.length_m * s, dimensions_m=np.asarray(w.dimensions_m) * s)
 
 
 def scaled_model(osim: OsimModel, factors: dict[str, float],
@@ -110,22 +127,39 @@ def scaled_model(osim: OsimModel, factors: dict[str, float],
     joints = []
     for j in osim.joints:
         sp = f(j.parent)
-        axes = tuple(
-            ax if ax.is_rotation or sp == 1.0 else replace(
-                ax, function=OsimFunction(FunctionKind.MULTIPLIER, np.zeros(0), scale=sp,
-                                          inner=ax.function))
-            for ax in j.spatial_transform)
+        axes = tuple(ax if ax.is_rotation else replace(ax, function=_times(ax.function, sp))
+                     for ax in j.spatial_transform)
         joints.append(replace(j, parent_M_frame=_scaled_frame(j.parent_M_frame, sp),
                               child_M_frame=_scaled_frame(j.child_M_frame, f(j.child)),
                               spatial_transform=axes))
     markers = {n: replace(m, location_m=np.asarray(m.location_m) * f(m.body))
                for n, m in osim.markers.items()}
-    muscles = {n: replace(m, path=tuple(_scaled_point(p, f(p.body)) for p in m.path))
-               for n, m in osim.muscles.items()}
-    ligaments = {n: replace(m, path=tuple(_scaled_point(p, f(p.body)) for p in m.path))
-                 for n, m in osim.ligaments.items()}
-    return replace(osim, bodies=bodies, joints=tuple(joints), markers=markers, muscles=muscles,
-                   ligaments=ligaments)
+    geometry = replace(osim, bodies=bodies, joints=tuple(joints), markers=markers,
+                       wrap_objects={n: _scaled_wrap(w, f(w.body))
+                                     for n, w in osim.wrap_objects.items()},
+                       muscles={n: replace(m, path=tuple(_scaled_point(p, f(p.body))
+                                                         for p in m.path))
+                                for n, m in osim.muscles.items()},
+                       ligaments={n: replace(m, path=tuple(_scaled_point(p, f(p.body))
+                                                           for p in m.path))
+                                  for n, m in osim.ligaments.items()})
+
+    tf, tf0 = geometry.body_transforms(), osim.body_transforms()
+
+    def ratio(owner, original) -> float:
+        return geometry.path_length(owner, transforms=tf) / osim.path_length(original,
+                                                                              transforms=tf0)
+
+    muscles = {}
+    for n, m in geometry.muscles.items():
+        k = ratio(m, osim.muscles[n])
+        muscles[n] = replace(m, optimal_fiber_length_m=m.optimal_fiber_length_m * k,
+                             tendon_slack_length_m=m.tendon_slack_length_m * k)
+    ligaments = {}
+    for n, m in geometry.ligaments.items():
+        k = ratio(m, osim.ligaments[n])
+        ligaments[n] = replace(m, slack_length_m=m.slack_length_m * k)
+    return replace(geometry, muscles=muscles, ligaments=ligaments)
 
 
 def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
@@ -157,8 +191,9 @@ def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
 
 
 def main(argv=None) -> int:
-    """CLI: ``python -m cosim.msk.scaling SETUP.xml MODEL.osim --side left [--static S.trc]``:
-    scale factors from the static trial and the subject geometry of the scaled model as the
+    """CLI: ``python -m cosim.msk.scaling SETUP.xml MODEL.osim --side left [--static S.trc]
+    [-o SCALED.osim]``: scale factors from the static trial, the scaled model written as an
+    ``.osim`` with ``-o``, and the subject geometry of the scaled model as the
     ``load.driver_options`` of a study config (YAML on stdout)."""
     import argparse
     import sys
@@ -170,6 +205,7 @@ def main(argv=None) -> int:
     from cosim.msk.osim import read_osim
     from cosim.msk.readers.markers import read_markers
     from cosim.msk.readers.scale_setup import read_scale_setup
+    from cosim.msk.readers.scaled_osim import write_scaled_osim
     from cosim.msk.subject import subject_settings_from_osim
 
     parser = argparse.ArgumentParser(prog="python -m cosim.msk.scaling",
@@ -180,6 +216,7 @@ def main(argv=None) -> int:
     parser.add_argument("--lab-frame", default="y_up")
     parser.add_argument("--side", choices=("left", "right"), required=True,
                         help="the leg of the study's knee")
+    parser.add_argument("-o", "--output", help="write the scaled model to this .osim")
     args = parser.parse_args(argv)
     try:
         setup = read_scale_setup(args.setup)
@@ -190,6 +227,8 @@ def main(argv=None) -> int:
                                 setup.measurements, setup.time_range_s)
         subject = subject_settings_from_osim(scaled_model(osim, factors, setup.mass_kg),
                                              Side(args.side))
+        if args.output:
+            write_scaled_osim(args.model, args.output, factors, setup.mass_kg)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

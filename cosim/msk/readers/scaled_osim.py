@@ -1,0 +1,200 @@
+"""Write a scaled copy of an OpenSim model file (``.osim``, OpenSim 3 or 4), as OpenSim's
+ScaleTool writes its output model, so that the subject model a study uses is an ordinary
+OpenSim file (it loads in OpenSim 4.6 and back in cosim).
+
+The source XML is copied element by element and, for every body ``B`` with factor ``s_B``
+(uniform; 1 for bodies not named) and the mass ratio ``r = M / sum(m)`` (1 without a subject
+mass), rewritten as :func:`cosim.msk.scaling.scaled_model` scales the in-memory model:
+
+* body: ``mass`` x r, ``mass_center`` x s, inertia x r s^2, display scale factors x s
+  (OpenSim 3 ``VisibleObject``, OpenSim 4 ``Mesh``); its wrap objects' ``translation``,
+  ``radius``, ``length``, ``dimensions`` and torus radii x s;
+* joints: OpenSim 3 ``location_in_parent`` x s_parent and ``location`` x s_child; OpenSim 4
+  ``PhysicalOffsetFrame`` ``translation`` x s of the body the frame hangs on; CustomJoint
+  translation functions x s_parent (an existing ``MultiplierFunction``'s ``scale`` is
+  multiplied, any other function is wrapped in one);
+* markers and path points: ``location`` x s of their body (a ``MovingPathPoint``'s location
+  functions wrapped likewise);
+* muscles: ``optimal_fiber_length`` and ``tendon_slack_length``, ``Blankevoort1991Ligament``
+  ``slack_length``: the values of the scaled in-memory model (times the path length ratio).
+
+Everything else (names, coordinates, ranges, comments) is copied as it is.
+"""
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from cosim.core.errors import InputError
+
+__all__ = ["write_scaled_osim"]
+
+_WRAPS = ("WrapCylinder", "WrapSphere", "WrapEllipsoid", "WrapTorus")
+_WRAP_LENGTHS = ("translation", "radius", "length", "dimensions", "inner_radius",
+                 "outer_radius")
+_POINTS = ("PathPoint", "ConditionalPathPoint", "MovingPathPoint")
+
+
+def _last(ref: str) -> str:
+    return ref.strip().rstrip("/").split("/")[-1]
+
+
+def _text(elem, tag: str) -> str:
+    child = elem.find(tag)
+    return (child.text or "").strip() if child is not None else ""
+
+
+def _times(elem, tag: str, s: float, source: str) -> None:
+    """Multiply the numbers of ``elem/tag`` (if present) by ``s``, written as %.17g."""
+    child = elem.find(tag)
+    if child is None or s == 1.0:
+        return
+    try:
+        values = [float(v) for v in (child.text or "").split()]
+    except ValueError:
+        raise InputError(f"<{elem.tag} name={elem.get('name')!r}>: <{tag}> is not numeric",
+                         source) from None
+    child.text = " ".join(f"{v * s:.17g}" for v in values)
+
+
+def _scaled_function(owner, prop: str, s: float) -> None:
+    """``owner``'s function property ``prop`` times ``s``: OpenSim 3 writes it as a wrapper
+    (``<function><SimmSpline>``), OpenSim 4 as ``<SimmSpline name="function">``. A
+    ``MultiplierFunction``'s ``scale`` is multiplied; any other function is wrapped in one."""
+    if s == 1.0:
+        return
+    holder = owner.find(prop)
+    if holder is not None:
+        inner = [c for c in holder if isinstance(c.tag, str)]
+        fn = inner[0] if len(inner) == 1 else None
+    else:
+        holder = owner
+        fn = next((c for c in owner if isinstance(c.tag, str) and c.get("name") == prop), None)
+    if fn is None:
+        return
+    if fn.tag == "MultiplierFunction" and fn.find("scale") is not None:
+        fn.find("scale").text = f"{float(fn.find('scale').text) * s:.17g}"
+        return
+    index = list(holder).index(fn)
+    holder.remove(fn)
+    wrapper = ET.Element("MultiplierFunction", {"name": prop} if holder is owner else {})
+    fn.attrib.pop("name", None)
+    ET.SubElement(wrapper, "function").append(fn)
+    ET.SubElement(wrapper, "scale").text = f"{s:.17g}"
+    holder.insert(index, wrapper)
+
+
+class _Bodies:
+    """Body of an OpenSim 4 frame reference (bodies, ground and offset frames by name)."""
+
+    def __init__(self, model, bodies: set[str]):
+        self.bodies = bodies
+        self.parent: dict[str, str] = {}
+        for body in model.findall("BodySet/objects/Body"):
+            for f in body.iter("PhysicalOffsetFrame"):
+                ref = _text(f, "socket_parent")
+                self.parent[f.get("name", "")] = body.get("name", "") if ref in ("", "..") \
+                    else _last(ref)
+        for f in model.iter("PhysicalOffsetFrame"):
+            self.parent.setdefault(f.get("name", ""), _last(_text(f, "socket_parent")))
+
+    def of(self, ref: str, local: dict[str, str] | None = None, depth: int = 0) -> str:
+        name = _last(ref)
+        if depth > 20 or name in self.bodies or name not in {**self.parent, **(local or {})}:
+            return name
+        return self.of((local or {}).get(name) or self.parent[name], local, depth + 1)
+
+
+def write_scaled_osim(source, out_path, factors: dict[str, float],
+                      body_mass_kg: float | None = None) -> Path:
+    """Write ``source`` (.osim) scaled by ``factors`` (body -> uniform factor) to ``out_path``
+    (module docstring); returns the path. Raises :class:`InputError` naming the source for
+    unknown bodies or non-positive factors (checked by ``scaled_model``)."""
+    from cosim.msk.osim import read_osim
+    from cosim.msk.scaling import scaled_model
+
+    src = str(source)
+    if body_mass_kg is not None and not (np.isfinite(body_mass_kg) and body_mass_kg > 0):
+        raise InputError(f"the subject mass must be positive, got {body_mass_kg} kg", src)
+    osim = read_osim(source)
+    scaled = scaled_model(osim, factors, body_mass_kg)
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    root = ET.parse(source, parser).getroot()
+    model = root.find("Model")
+    version = int(root.get("Version", "0") or 0)
+    ratio = 1.0 if body_mass_kg is None else body_mass_kg / osim.total_mass_kg
+    bodies = _Bodies(model, set(osim.bodies))
+
+    def f(body: str) -> float:
+        return float(factors.get(body, 1.0))
+
+    for b in model.findall("BodySet/objects/Body"):
+        name = b.get("name", "")
+        if name not in osim.bodies:
+            continue
+        s = f(name)
+        _times(b, "mass", ratio, src)
+        _times(b, "mass_center", s, src)
+        _times(b, "inertia", ratio * s * s, src)
+        for k in ("xx", "yy", "zz", "xy", "xz", "yz"):
+            _times(b, f"inertia_{k}", ratio * s * s, src)
+        for holder in (b.findall("VisibleObject") if version < 40000 else b.iter("Mesh")):
+            _times(holder, "scale_factors", s, src)
+        for w in b.iter():
+            if w.tag in _WRAPS:
+                for tag in _WRAP_LENGTHS:
+                    _times(w, tag, s, src)
+        if version < 40000:
+            for j in b.findall("Joint/*"):
+                sp = f(_text(j, "parent_body"))
+                _times(j, "location_in_parent", sp, src)
+                _times(j, "location", s, src)
+                for ta in j.iter("TransformAxis"):
+                    if ta.get("name", "").startswith("translation"):
+                        _scaled_function(ta, "function", sp)
+    if version >= 40000:
+        joint_set = model.find("JointSet/objects")
+        joints = [j for j in (list(joint_set) if joint_set is not None else [])
+                  if isinstance(j.tag, str)]
+        in_joints = {id(fr) for j in joints for fr in j.findall("frames/PhysicalOffsetFrame")}
+        for fr in model.iter("PhysicalOffsetFrame"):
+            if id(fr) not in in_joints:
+                _times(fr, "translation", f(bodies.of(fr.get("name", ""))), src)
+        for j in joints:
+            local = {fr.get("name", ""): _last(_text(fr, "socket_parent"))
+                     for fr in j.findall("frames/PhysicalOffsetFrame")}
+            for fr in j.findall("frames/PhysicalOffsetFrame"):
+                _times(fr, "translation", f(bodies.of(fr.get("name", ""), local)), src)
+            sp = f(bodies.of(_text(j, "socket_parent_frame"), local))
+            for ta in j.iter("TransformAxis"):
+                if ta.get("name", "").startswith("translation"):
+                    _scaled_function(ta, "function", sp)
+    for m in model.iter("Marker"):
+        ref = _text(m, "socket_parent_frame") or _text(m, "body")
+        _times(m, "location", f(bodies.of(ref)), src)
+    for p in model.iter():
+        if p.tag not in _POINTS:
+            continue
+        s = f(bodies.of(_text(p, "socket_parent_frame") or _text(p, "body")))
+        _times(p, "location", s, src)
+        if p.tag == "MovingPathPoint":
+            for axis in "xyz":
+                _scaled_function(p, f"{axis}_location", s)
+    force_set = model.find("ForceSet/objects")
+    for force in list(force_set) if force_set is not None else []:
+        name = force.get("name", "")
+        values = {}
+        if name in scaled.muscles:
+            m = scaled.muscles[name]
+            values = {"optimal_fiber_length": m.optimal_fiber_length_m,
+                      "tendon_slack_length": m.tendon_slack_length_m}
+        elif name in scaled.ligaments:
+            values = {"slack_length": scaled.ligaments[name].slack_length_m}
+        for tag, v in values.items():
+            if force.find(tag) is not None:
+                force.find(tag).text = f"{v:.17g}"
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(root).write(out, encoding="UTF-8", xml_declaration=True)
+    return out
