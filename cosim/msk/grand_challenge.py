@@ -105,6 +105,7 @@ class GrandChallengeSubject:
     place_markers: bool = False
     landmarks: tuple[str, ...] = ()
     coordinate_map: dict[str, str] = field(default_factory=dict)
+    hip_clusters: tuple[tuple[str, ...], ...] = ()
 
 
 def _dm_coordinates() -> dict[str, str]:
@@ -126,7 +127,8 @@ def _dm_coordinates() -> dict[str, str]:
 #: JW (4th): RIGHT knee (the measured contact loads span a right heel strike to the next one,
 #: on plates 2 and 3 of og3); C3D markers and plates, no model of JW and no static trial:
 #: PS's GC5.osim with JW's cluster markers placed on the trial (pelvis, heel and toe markers
-#: kept as landmarks); body mass from the plates over one step.
+#: kept as landmarks) and the hip centres moved to JW's functional ones (SCoRE, pelvis to thigh
+#: clusters); body mass from the plates over one step.
 GRAND_CHALLENGE_SUBJECTS: dict[str, GrandChallengeSubject] = {
     "PS": GrandChallengeSubject(
         "PS", Side.LEFT, 75.0, "PS_ngait_og_",
@@ -150,6 +152,9 @@ GRAND_CHALLENGE_SUBJECTS: dict[str, GrandChallengeSubject] = {
         lab_frame="z_up", walk_along_x=True, place_markers=True,
         landmarks=("RAsis", "LAsis", "RPsis", "LPsis", "Sacral", "RHeel", "LHeel", "RToe",
                    "LToe"),
+        hip_clusters=(("RAsis", "LAsis", "RPsis", "LPsis"),
+                      ("RThighSuperior", "RThighInferior", "RThighLateral"),
+                      ("LThighSuperior", "LThighInferior", "LThighLateral")),
     ),
 }
 
@@ -501,7 +506,7 @@ def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
         files = MarkerTrialFiles(paths["model"], paths["markers"], paths.get("kinetics"),
                                  paths.get("external_loads"), None, subj.lab_frame,
                                  subj.walk_along_x, None, subj.hold, subj.place_markers,
-                                 subj.landmarks, subj.coordinate_map)
+                                 subj.landmarks, subj.coordinate_map, subj.hip_clusters)
         return prepare_marker_trial(files, subj.side, subj.body_mass_kg, name, threshold_N,
                                     max_truncation)[0]
     paths = grand_challenge_trial_files(root, subject, trial)

@@ -8,7 +8,9 @@ Steps (:func:`load_marker_trial`):
    (:func:`cosim.msk.readers.markers.read_markers`), rename labels by the marker map;
 3. marker IK (:func:`cosim.msk.ik.solve_ik`), coordinates listed in ``hold`` held at their
    defaults (e.g. the secondary knee coordinates of a 6-DOF knee, which markers do not
-   resolve);
+   resolve); with ``hip_clusters`` the model's hip centres are then moved to the trial's
+   functional ones (:func:`cosim.msk.joint_centres.functional_hip_locations`) and the IK
+   repeated; with ``place_markers`` the markers are placed on the trial and the IK repeated;
 4. rename the model's coordinates to the :data:`~cosim.msk.trial.COORDINATE_NAMES` of a
    :class:`~cosim.msk.trial.GaitTrial` (``coordinate_map``: trial name -> model name, a leading
    ``-`` negates, e.g. gait2392's knee);
@@ -24,13 +26,15 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
 from cosim.msk.grand_challenge import GrfFilter, _build_trial, _prepare_tables
 from cosim.msk.ik import IkResult, IkSettings, solve_ik
 from cosim.msk.ik_model import IkModel, build_ik_model
-from cosim.msk.osim import read_osim
+from cosim.msk.joint_centres import functional_hip_locations
+from cosim.msk.osim import OsimModel, read_osim
 from cosim.msk.plates import (
     check_plates_under_feet,
     foot_marker_tracks,
@@ -47,6 +51,7 @@ from cosim.msk.readers.markers import (
     rotated_markers,
 )
 from cosim.msk.readers.storage import MotionTable, read_mot
+from cosim.msk.readers.trc import MarkerData
 from cosim.msk.scaling import placed_markers
 from cosim.msk.trial import COORDINATE_NAMES, GaitTrial
 
@@ -80,6 +85,9 @@ class MarkerTrialFiles:
         (:func:`cosim.msk.scaling.placed_markers`).
     landmarks : markers not moved by the placement (anatomical landmarks anchoring the
         segment frames).
+    hip_clusters : ``(pelvis, right thigh, left thigh)`` marker names: move the model's hip
+        centres to the functional ones of this trial (a model of another subject, no static
+        trial); empty: the model's hips.
     coordinate_map : GaitTrial coordinate name -> model coordinate name (``-`` prefix
         negates); names absent from the map are taken as they are.
     """
@@ -96,6 +104,41 @@ class MarkerTrialFiles:
     place_markers: bool = False
     landmarks: tuple[str, ...] = ()
     coordinate_map: dict[str, str] = field(default_factory=dict)
+    hip_clusters: tuple[tuple[str, ...], ...] = ()
+
+
+def _with_functional_hips(model: IkModel, result: IkResult, markers: MarkerData,
+                          clusters: tuple[tuple[str, ...], ...]) -> OsimModel:
+    """``model.osim`` with its ``hip_r`` / ``hip_l`` centres in the pelvis moved to the
+    trial's functional hip centres (pelvis poses from ``result``)."""
+    if len(clusters) != 3:
+        raise InputError("hip_clusters needs three marker lists: pelvis, right thigh, left "
+                         "thigh", markers.source)
+    jid, j_M_b = model.body_joint["pelvis"]
+    frames = np.searchsorted(markers.time_s, result.time_s - 1e-9)
+    ground_M_pelvis = np.full((markers.n_frames, 4, 4), np.nan)
+    for f, c in zip(frames, result.values, strict=True):
+        pin.forwardKinematics(model.model, model.data, model.axis_values(c))
+        ground_M_pelvis[f] = model.data.oMi[jid].homogeneous @ j_M_b
+    hips = {j.name[-1]: j for j in model.osim.joints if j.name in ("hip_r", "hip_l")}
+    if set(hips) != {"r", "l"} or any(j.parent != "pelvis" for j in hips.values()):
+        raise InputError("hip_clusters needs joints hip_r and hip_l on the pelvis",
+                         model.osim.source)
+    located, rms = functional_hip_locations(
+        markers, ground_M_pelvis, {s: j.parent_M_frame[:3, 3] for s, j in hips.items()},
+        clusters[0], {"r": clusters[1], "l": clusters[2]})
+    joints = []
+    for j in model.osim.joints:
+        side = j.name[-1] if j.name in ("hip_r", "hip_l") else None
+        if side is not None:
+            frame = np.array(j.parent_M_frame)
+            log.info("%s: functional hip centre %s (SCoRE residual %.1f mm): moved by %s mm in "
+                     "the pelvis frame", markers.source, j.name, 1e3 * rms[side],
+                     np.round(1e3 * (located[side] - frame[:3, 3]), 1).tolist())
+            frame[:3, 3] = located[side]
+            j = replace(j, parent_M_frame=frame)
+        joints.append(j)
+    return replace(model.osim, joints=tuple(joints))
 
 
 def marker_trial_ik(files: MarkerTrialFiles, model: IkModel | None = None
@@ -117,6 +160,9 @@ def marker_trial_ik(files: MarkerTrialFiles, model: IkModel | None = None
         settings = IkSettings(markers=mm.markers, weights=mm.weights,
                               fixed_coordinates={**fixed, **mm.fixed_coordinates})
     result = solve_ik(model, markers, settings)
+    if files.hip_clusters:
+        model = build_ik_model(_with_functional_hips(model, result, markers, files.hip_clusters))
+        result = solve_ik(model, markers, settings)
     if files.place_markers:
         first = 1e3 * result.marker_rms_m.mean()
         model = build_ik_model(placed_markers(model, result, markers, files.landmarks))
