@@ -22,11 +22,12 @@ def main():
     model = build_ik_model(read_osim(data_path("kneeloads/PS/model/GC5.osim")))
     t_build = time.perf_counter() - t0
     markers = read_trc(data_path("kneeloads/PS/trc/PS_ngait_og_ss1.trc"))
-    best, res = np.inf, None
+    best, best_cpu, res = np.inf, np.inf, None
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = solve_ik(model, markers)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     ref = coordinates_in_si(read_mot(data_path("kneeloads/PS/ik/PS_ngait_og_ss1_kinematics.mot")))
     n = min(res.values.shape[0], len(ref["knee_angle_l"]))
     print(f"read GC5.osim + build Pinocchio IK model  {1e3 * t_build:8.1f} ms "
@@ -35,6 +36,8 @@ def main():
           f"{1e3 * best:8.1f} ms  ({1e3 * best / markers.n_frames:.2f} ms/frame, "
           f"{res.n_evaluations.mean():.1f} evaluations/frame), ratio to the {AIM_S:g} s aim "
           f"{best / AIM_S:.2f}")
+    print(f"  CPU time of this process {1e3 * best_cpu:8.1f} ms (wall / CPU "
+          f"{best / best_cpu:.2f}: above 1 when the shared machine is loaded)")
     print(f"marker RMS mean {1e3 * res.marker_rms_m.mean():.2f} mm, worst frame "
           f"{1e3 * res.marker_rms_m.max():.2f} mm, largest marker error "
           f"{1e3 * res.marker_max_m.max():.1f} mm; converged {int(res.converged.sum())}/"
