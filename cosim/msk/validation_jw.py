@@ -5,8 +5,9 @@ Command (documented in ``docs/validation.md``, section "JW")::
     python -m cosim.msk.validation_jw --data-dir ../shared/data
 
 Pipeline: the JW og3 C3D trial through :func:`~cosim.msk.grand_challenge.load_grand_challenge_trial`
-(marker IK on GC5.osim with JW's markers placed on the trial, C3D plates assigned to the feet,
-body mass from one step of plate data, right-leg cycle from the plate 2 to the plate 3 heel
+(marker IK on GC5.osim with JW's functional hip centres and JW's markers placed on the trial,
+C3D plates assigned to the feet, body mass from one step of plate data, right-leg cycle from the
+plate 2 to the plate 3 heel
 strike), then :func:`~cosim.msk.knee_cycle.analyse_trial` with the compartment centres and
 neutral pose of JW's own implant (``JW/implant``, loaded as ``configs/jw_og3.yaml`` loads it:
 frames fitted to the geometry and the side detected, :mod:`cosim.implant.landmarks`; the files
