@@ -20,7 +20,10 @@ path).
 Marker placement (:func:`placed_markers`): each tracked marker moved to the mean, over the
 trial's frames where it is seen, of its measured position expressed in its body frame at the
 IK pose; a model whose markers were placed on another subject then fits this subject's
-marker protocol (repeat IK afterwards).
+marker protocol (repeat IK afterwards). On a static trial (:func:`placed_on_static`, as
+OpenSim's MarkerPlacer): the markers averaged over the time range into one frame, the IK of
+that frame with the placer's marker weights, and every marker the static trial has, except
+``fixed`` ones, placed at its measured position in that pose.
 """
 
 from dataclasses import replace
@@ -29,14 +32,14 @@ import numpy as np
 import pinocchio as pin
 
 from cosim.core.errors import InputError
-from cosim.msk.ik import IkResult
-from cosim.msk.ik_model import IkModel
+from cosim.msk.ik import IkResult, IkSettings, solve_ik
+from cosim.msk.ik_model import IkModel, build_ik_model
 from cosim.msk.osim import OsimModel, OsimWrapObject, PathPoint
 from cosim.msk.osim_functions import FunctionKind, OsimFunction
 from cosim.msk.readers.scale_setup import ScaleMeasurement
 from cosim.msk.readers.trc import MarkerData
 
-__all__ = ["placed_markers", "scale_factors", "scaled_model"]
+__all__ = ["placed_markers", "placed_on_static", "scale_factors", "scaled_model"]
 
 
 def _mean_distance(static: MarkerData, a: str, b: str, keep) -> float:
@@ -163,13 +166,15 @@ def scaled_model(osim: OsimModel, factors: dict[str, float],
 
 
 def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
-                   fixed: tuple[str, ...] = ()) -> OsimModel:
-    """The model (``model.osim``) with every marker ``result`` tracked, except those in
-    ``fixed``, moved onto the trial (module docstring). Keep anatomical landmarks (pelvis,
-    heel, toe) fixed when there is no static trial: moving every marker of a segment also
-    rotates the segment's frame, which shifts its joint angles."""
+                   fixed: tuple[str, ...] = (), moved: tuple[str, ...] | None = None
+                   ) -> OsimModel:
+    """The model (``model.osim``) with the markers ``moved`` (default: every marker
+    ``result`` tracked), except those in ``fixed``, moved onto the trial (module docstring).
+    Keep anatomical landmarks (pelvis, heel, toe) fixed when there is no static trial: moving
+    every marker of a segment also rotates the segment's frame, which shifts its joint
+    angles."""
     markers = dict(model.osim.markers)
-    moved = [n for n in result.marker_names if n not in fixed]
+    moved = [n for n in (result.marker_names if moved is None else moved) if n not in fixed]
     sums = {n: np.zeros(3) for n in moved}
     counts = dict.fromkeys(moved, 0)
     for f, c in enumerate(result.values):
@@ -188,6 +193,30 @@ def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
         if n:
             markers[name] = replace(markers[name], location_m=sums[name] / n)
     return replace(model.osim, markers=markers)
+
+
+def placed_on_static(osim: OsimModel, static: MarkerData, weights: dict[str, float],
+                     time_range_s: tuple[float, float] | None = None,
+                     fixed: tuple[str, ...] = ()) -> tuple[OsimModel, IkResult]:
+    """``osim`` with its markers placed on the static trial (module docstring) and the IK of
+    the averaged static frame. InputError naming the static file when no frame lies in the
+    time range or a weighted marker is missing (:func:`cosim.msk.ik.solve_ik`)."""
+    t = static.time_s
+    keep = np.ones(len(t), bool) if time_range_s is None else (
+        (t >= time_range_s[0] - 1e-9) & (t <= time_range_s[1] + 1e-9))
+    if not keep.any():
+        raise InputError(f"no frame inside the time range {time_range_s}", static.source)
+    mean = {}
+    for name, p in static.markers.items():
+        p = np.array(p[keep], dtype=float)
+        p[np.all(p == 0.0, axis=1)] = np.nan
+        if np.isfinite(p).all(axis=1).any():
+            mean[name] = np.nanmean(p, axis=0)[None, :]
+    frame = MarkerData(static.source, static.rate_Hz, np.array([float(t[keep].mean())]), mean)
+    model = build_ik_model(osim)
+    result = solve_ik(model, frame, IkSettings(markers=tuple(weights), weights=dict(weights)))
+    moved = tuple(n for n in osim.markers if n in mean)
+    return placed_markers(model, result, frame, fixed, moved), result
 
 
 def main(argv=None) -> int:

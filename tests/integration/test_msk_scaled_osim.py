@@ -15,10 +15,12 @@ import pytest
 
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
+from cosim.msk.ik_model import build_ik_model
 from cosim.msk.osim import read_osim
 from cosim.msk.readers.scale_setup import read_scale_setup
 from cosim.msk.readers.scaled_osim import write_scaled_osim
-from cosim.msk.scaling import scaled_model
+from cosim.msk.readers.trc import read_trc
+from cosim.msk.scaling import placed_on_static, scaled_model
 from cosim.msk.subject import subject_settings_from_osim
 from orchestrator.config import parse_config
 from orchestrator.subject_model import with_scaled_subject
@@ -131,11 +133,33 @@ def test_written_model_matches_opensim_scaling(shared_file, tmp_path):
         assert np.abs(np.array(got["ours"][name]) - cosim[name]).max() < 1e-5
 
 
+def test_markers_placed_on_the_static_pose(shared_file):
+    """placed_on_static (MarkerPlacer): at the IK pose of the averaged static frame every
+    placed marker lies on its measured mean position (round-off)."""
+    osim = read_osim(shared_file("kneeloads/PS/model/GC5.osim"))
+    setup = read_scale_setup(shared_file("kneeloads/PS/model/SetupScaling.xml"))
+    static = read_trc(shared_file("kneeloads/PS/model/Static_for_scaling.trc"))
+    assert setup.placement.time_range_s == (1.0, 2.0)
+    assert setup.placement.weights["RAsis"] == 20.0 and "Sternum" not in setup.placement.weights
+    placed, result = placed_on_static(osim, static, setup.placement.weights,
+                                      setup.placement.time_range_s)
+    model = build_ik_model(placed)
+    at_pose = dict(zip(model.marker_names, model.marker_positions(result.values[0]),
+                       strict=True))
+    t = static.time_s
+    keep = (t >= setup.placement.time_range_s[0] - 1e-9) & (t <= setup.placement.time_range_s[1]
+                                                            + 1e-9)
+    for name in ("RAsis", "LThighLateral", "RShankInferior", "LHeel", "RToe"):
+        assert np.abs(at_pose[name] - static.marker(name)[keep].mean(axis=0)).max() < 1e-9
+
+
 def test_study_config_writes_and_uses_the_scaled_model(shared_file, tmp_path):
     """subject.scale_setup_path: PS's ScaleTool setup on GC5.osim (already scaled to PS by
     OpenSim, so its factors come out within 0.5 % of 1, torso excepted) writes
     ``<model>_scaled.osim`` in the subject folder; the config then names it as subject.model,
-    and the model carries the setup's mass."""
+    and the model carries the setup's mass. Its MarkerPlacer puts the markers within 5 mm of
+    where OpenSim's own MarkerPlacer put them in GC5.osim from the same setup (measured:
+    median 1.0 mm, largest 3.7 mm)."""
     model = shared_file("kneeloads/PS/model/GC5.osim")
     setup = shared_file("kneeloads/PS/model/SetupScaling.xml")
     text = textwrap.dedent(f"""
@@ -156,6 +180,9 @@ def test_study_config_writes_and_uses_the_scaled_model(shared_file, tmp_path):
     after = subject_settings_from_osim(back, Side.LEFT)["segment_lengths_m"]
     assert after["femur"] / before["femur"] == pytest.approx(1.0, abs=5e-3)
     assert after["femur"] != before["femur"]
+    gc5 = read_osim(model).markers
+    moved = [np.linalg.norm(back.markers[n].location_m - m.location_m) for n, m in gc5.items()]
+    assert max(moved) < 5e-3 and np.median(moved) > 1e-4
     assert with_scaled_subject(parse_config("name: x\n")).subject.model is None
     with pytest.raises(InputError, match="scale_setup_path needs model"):
         parse_config(f"name: x\nsubject:\n  scale_setup_path: {setup}\n")

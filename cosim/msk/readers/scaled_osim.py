@@ -14,7 +14,8 @@ mass), rewritten as :func:`cosim.msk.scaling.scaled_model` scales the in-memory 
   translation functions x s_parent (an existing ``MultiplierFunction``'s ``scale`` is
   multiplied, any other function is wrapped in one);
 * markers and path points: ``location`` x s of their body (a ``MovingPathPoint``'s location
-  functions wrapped likewise);
+  functions wrapped likewise); markers given in ``marker_locations`` (placed on a static
+  trial, :func:`cosim.msk.scaling.placed_on_static`) get those body-frame locations instead;
 * muscles: ``optimal_fiber_length`` and ``tendon_slack_length``, ``Blankevoort1991Ligament``
   ``slack_length``: the values of the scaled in-memory model (times the path length ratio).
 
@@ -28,7 +29,7 @@ import numpy as np
 
 from cosim.core.errors import InputError
 
-__all__ = ["write_scaled_osim"]
+__all__ = ["fixed_markers", "write_scaled_osim"]
 
 _WRAPS = ("WrapCylinder", "WrapSphere", "WrapEllipsoid", "WrapTorus")
 _WRAP_LENGTHS = ("translation", "radius", "length", "dimensions", "inner_radius",
@@ -106,11 +107,21 @@ class _Bodies:
         return self.of((local or {}).get(name) or self.parent[name], local, depth + 1)
 
 
+def fixed_markers(source) -> tuple[str, ...]:
+    """The markers of an ``.osim`` marked ``<fixed>true</fixed>`` (not moved by placement)."""
+    root = ET.parse(source).getroot()
+    return tuple(m.get("name", "") for m in root.iter("Marker")
+                 if _text(m, "fixed").lower() == "true")
+
+
 def write_scaled_osim(source, out_path, factors: dict[str, float],
-                      body_mass_kg: float | None = None) -> Path:
+                      body_mass_kg: float | None = None,
+                      marker_locations: dict[str, np.ndarray] | None = None) -> Path:
     """Write ``source`` (.osim) scaled by ``factors`` (body -> uniform factor) to ``out_path``
-    (module docstring); returns the path. Raises :class:`InputError` naming the source for
-    unknown bodies or non-positive factors (checked by ``scaled_model``)."""
+    (module docstring); returns the path. ``marker_locations``: marker -> (3,) location [m]
+    in its body's frame, written instead of the scaled one. Raises :class:`InputError` naming
+    the source for unknown bodies or non-positive factors (checked by ``scaled_model``), or a
+    placed marker that is unknown or hangs on an offset frame."""
     from cosim.msk.osim import read_osim
     from cosim.msk.scaling import scaled_model
 
@@ -170,9 +181,19 @@ def write_scaled_osim(source, out_path, factors: dict[str, float],
             for ta in j.iter("TransformAxis"):
                 if ta.get("name", "").startswith("translation"):
                     _scaled_function(ta, "function", sp)
+    placed = dict(marker_locations or {})
     for m in model.iter("Marker"):
         ref = _text(m, "socket_parent_frame") or _text(m, "body")
-        _times(m, "location", f(bodies.of(ref)), src)
+        name = m.get("name", "")
+        if name not in placed:
+            _times(m, "location", f(bodies.of(ref)), src)
+            continue
+        if _last(ref) not in osim.bodies or m.find("location") is None:
+            raise InputError(f"marker {name!r} is placed but hangs on the frame {ref!r}, not "
+                             "on a body", src)
+        m.find("location").text = " ".join(f"{v:.17g}" for v in placed.pop(name))
+    if placed:
+        raise InputError(f"placed markers not in the model: {sorted(placed)}", src)
     for p in model.iter():
         if p.tag not in _POINTS:
             continue
