@@ -234,7 +234,7 @@ def main(argv=None) -> int:
     from cosim.msk.osim import read_osim
     from cosim.msk.readers.markers import read_markers
     from cosim.msk.readers.scale_setup import read_scale_setup
-    from cosim.msk.readers.scaled_osim import write_scaled_osim
+    from cosim.msk.readers.scaled_osim import write_subject_model
     from cosim.msk.subject import subject_settings_from_osim
 
     parser = argparse.ArgumentParser(prog="python -m cosim.msk.scaling",
@@ -257,7 +257,8 @@ def main(argv=None) -> int:
         subject = subject_settings_from_osim(scaled_model(osim, factors, setup.mass_kg),
                                              Side(args.side))
         if args.output:
-            write_scaled_osim(args.model, args.output, factors, setup.mass_kg)
+            write_subject_model(args.model, args.setup, args.output, args.lab_frame,
+                                static_path)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

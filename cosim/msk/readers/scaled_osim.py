@@ -22,6 +22,7 @@ mass), rewritten as :func:`cosim.msk.scaling.scaled_model` scales the in-memory 
 Everything else (names, coordinates, ranges, comments) is copied as it is.
 """
 
+import logging
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -29,7 +30,9 @@ import numpy as np
 
 from cosim.core.errors import InputError
 
-__all__ = ["fixed_markers", "write_scaled_osim"]
+__all__ = ["fixed_markers", "write_scaled_osim", "write_subject_model"]
+
+log = logging.getLogger(__name__)
 
 _WRAPS = ("WrapCylinder", "WrapSphere", "WrapEllipsoid", "WrapTorus")
 _WRAP_LENGTHS = ("translation", "radius", "length", "dimensions", "inner_radius",
@@ -218,4 +221,47 @@ def write_scaled_osim(source, out_path, factors: dict[str, float],
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     ET.ElementTree(root).write(out, encoding="UTF-8", xml_declaration=True)
+    return out
+
+
+def write_subject_model(model, setup_path, out_path, lab_frame: str = "y_up",
+                        static_path=None) -> Path:
+    """Scale the ``.osim`` ``model`` as the OpenSim ScaleTool setup ``setup_path`` says and
+    write it to ``out_path``: factors from its static marker file (``static_path``, default
+    the setup's ``marker_file`` relative to the setup; ``lab_frame``) and time range, its
+    mass, and, when the setup applies its MarkerPlacer, the markers (except ``fixed`` ones)
+    placed on the placer's static trial (:func:`cosim.msk.scaling.placed_on_static`).
+    Returns the path; InputError naming the setup for a missing static file."""
+    from cosim.msk.osim import read_osim
+    from cosim.msk.readers.markers import read_markers
+    from cosim.msk.readers.scale_setup import read_scale_setup
+    from cosim.msk.scaling import placed_on_static, scale_factors, scaled_model
+
+    setup = read_scale_setup(setup_path)
+
+    def static(marker_file: str):
+        path = Path(static_path) if static_path else Path(setup_path).parent / marker_file
+        if not path.is_file():
+            raise InputError(f"the static marker file {str(path)!r} is not found (the setup's "
+                             "marker_file is relative to the setup)", str(setup_path))
+        return read_markers(path, lab_frame)
+
+    osim = read_osim(model)
+    trial = static(setup.marker_file)
+    factors = scale_factors(osim, trial, setup.measurements, setup.time_range_s)
+    locations = None
+    if setup.placement is not None:
+        p = setup.placement
+        scaled = scaled_model(osim, factors, setup.mass_kg)
+        other = p.marker_file and p.marker_file != setup.marker_file and not static_path
+        placed, result = placed_on_static(scaled, static(p.marker_file) if other else trial,
+                                          p.weights, p.time_range_s, fixed_markers(model))
+        locations = {n: m.location_m for n, m in placed.markers.items()
+                     if not np.array_equal(m.location_m, scaled.markers[n].location_m)}
+        log.info("%d markers placed on the static pose (its IK marker RMS %.1f mm)",
+                 len(locations), 1e3 * float(result.marker_rms_m[0]))
+    out = write_scaled_osim(model, out_path, factors, setup.mass_kg, locations)
+    log.info("%s scaled from %s (%s; mass %s kg) -> %s", Path(model).name,
+             Path(trial.source).name, ", ".join(f"{b} {v:.4f}" for b, v in factors.items()),
+             setup.mass_kg, out)
     return out
