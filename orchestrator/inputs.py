@@ -7,10 +7,11 @@ makes the run read and the data directory it used, and resuming refuses when any
 changed, naming each one.
 
 Files: ``implant.femoral_path``, ``implant.insert_path`` and ``implant.articular_paths``
-(source ``files``), the ``subject`` model and trial files (load source ``msk``), ``load.csv_path``
-(source ``csv``), every string option in ``load.driver_options`` / ``load.fdk_options`` that names
-an existing file, and for a Grand Challenge trial the trial's files (IK or markers and model,
-kinetics, external loads) in the data directory (whose resolved path is recorded as ``data_dir``).
+(source ``files``), the ``subject`` model and trial files (load source ``msk``) with the static
+marker files of ``subject.scale_setup_path``, ``load.csv_path`` (source ``csv``), every string
+option in ``load.driver_options`` / ``load.fdk_options`` that names an existing file, and for a
+Grand Challenge trial the trial's files (IK or markers and model, kinetics, external loads) in
+the data directory (whose resolved path is recorded as ``data_dir``).
 """
 
 import hashlib
@@ -56,6 +57,15 @@ def input_files(config: StudyConfig) -> tuple[dict[str, Path], Path | None]:
                       "grf_path", "external_loads_path"):
             if (path := getattr(config.subject, field)) is not None:
                 files[f"subject.{field}"] = path
+        setup = config.subject.scale_setup_path
+        if setup is not None and setup.is_file():
+            from cosim.msk.readers.scale_setup import read_scale_setup
+
+            s = read_scale_setup(setup)
+            for kind, name in (("static", s.marker_file),
+                               ("placer static", s.placement and s.placement.marker_file)):
+                if name:
+                    files[f"subject.scale_setup_path ({kind})"] = (setup.parent / name).resolve()
     if config.load.csv_path is not None and config.load.source is LoadSource.CSV:
         files["load.csv_path"] = config.load.csv_path
     files.update(_option_files(dict(config.load.driver_options), "load.driver_options"))

@@ -23,6 +23,7 @@ from cosim.msk.readers.trc import read_trc
 from cosim.msk.scaling import placed_on_static, scaled_model
 from cosim.msk.subject import subject_settings_from_osim
 from orchestrator.config import parse_config
+from orchestrator.inputs import input_files
 from orchestrator.subject_model import with_scaled_subject
 
 MODELS = [("kneeloads/PS/model/GC5.osim", Side.LEFT), ("kneeloads/DM/DM.osim", Side.RIGHT)]
@@ -183,6 +184,9 @@ def test_study_config_writes_and_uses_the_scaled_model(shared_file, tmp_path):
     gc5 = read_osim(model).markers
     moved = [np.linalg.norm(back.markers[n].location_m - m.location_m) for n, m in gc5.items()]
     assert max(moved) < 5e-3 and np.median(moved) > 1e-4
+    # a resume compares the static trial too
+    files = input_files(config)[0]
+    assert files["subject.scale_setup_path (static)"].name == "Static_for_scaling.trc"
     assert with_scaled_subject(parse_config("name: x\n")).subject.model is None
     with pytest.raises(InputError, match="scale_setup_path needs model"):
         parse_config(f"name: x\nsubject:\n  scale_setup_path: {setup}\n")
