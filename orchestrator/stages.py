@@ -16,6 +16,7 @@ import functools
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 from cosim import contact, implant, wear
@@ -47,6 +48,7 @@ from orchestrator.load_sources import (
     load_options,
 )
 from orchestrator.options import options_from
+from orchestrator.subject_model import with_scaled_subject
 
 __all__ = ["ComputeDamage", "SolveCycle", "StageOptions", "Stages", "build_stages",
            "stage_options"]
@@ -244,13 +246,16 @@ def _load_source(config: StudyConfig, options: StageOptions, side: Side) -> Load
     return SimulatorLoads(LOAD_SOURCES[c.source].driver, options.load)
 
 
-def build_stages(config: StudyConfig) -> Stages:
+def build_stages(config: StudyConfig, subject_dir: Path | None = None) -> Stages:
     """Build the implant, the load source and the contact and wear settings of a study.
+    ``subject_dir``: where a scaled subject model is written
+    (:func:`orchestrator.subject_model.with_scaled_subject`).
 
     Raises
     ------
     InputError : an option name or value is not accepted by its stage.
     """
+    config = with_scaled_subject(config, subject_dir)
     options = stage_options(config)
     knee = _implant(config)
     return Stages(

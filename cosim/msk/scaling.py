@@ -8,14 +8,22 @@ uniform scaling of each body the measurement names.
 
 Scaled model (:func:`scaled_model`), body by body with factor ``s`` (1 for bodies not
 named): joint frame offsets in the parent / child body times the parent / child factor,
-CustomJoint translation functions times the parent factor, centre of mass, markers and path
-points times ``s``; masses times ``M / sum(m)`` when a subject mass ``M`` is given (the mass
-distribution kept), inertia times that mass ratio and ``s^2``.
+CustomJoint translation functions times the parent factor, centre of mass, markers, path
+points (a moving point's location functions) and wrap objects (position, radius, length,
+dimensions) times ``s``; masses times ``M / sum(m)`` when a subject mass ``M`` is given (the
+mass distribution kept), inertia times that mass ratio and ``s^2``; each muscle's optimal
+fibre and tendon slack lengths, and each ligament's slack length, times its path length ratio
+``l_scaled / l`` at the default pose (straight segments; ScaleTool keeps their share of the
+path).
+:func:`cosim.msk.readers.scaled_osim.write_scaled_osim` writes the same model as an ``.osim``.
 
 Marker placement (:func:`placed_markers`): each tracked marker moved to the mean, over the
 trial's frames where it is seen, of its measured position expressed in its body frame at the
 IK pose; a model whose markers were placed on another subject then fits this subject's
-marker protocol (repeat IK afterwards).
+marker protocol (repeat IK afterwards). On a static trial (:func:`placed_on_static`, as
+OpenSim's MarkerPlacer): the markers averaged over the time range into one frame, the IK of
+that frame with the placer's marker weights, and every marker the static trial has, except
+``fixed`` ones, placed at its measured position in that pose.
 """
 
 from dataclasses import replace
@@ -24,14 +32,14 @@ import numpy as np
 import pinocchio as pin
 
 from cosim.core.errors import InputError
-from cosim.msk.ik import IkResult
-from cosim.msk.ik_model import IkModel
-from cosim.msk.osim import OsimModel, PathPoint
+from cosim.msk.ik import IkResult, IkSettings, solve_ik
+from cosim.msk.ik_model import IkModel, build_ik_model
+from cosim.msk.osim import OsimModel, OsimWrapObject, PathPoint
 from cosim.msk.osim_functions import FunctionKind, OsimFunction
 from cosim.msk.readers.scale_setup import ScaleMeasurement
 from cosim.msk.readers.trc import MarkerData
 
-__all__ = ["placed_markers", "scale_factors", "scaled_model"]
+__all__ = ["placed_markers", "placed_on_static", "scale_factors", "scaled_model"]
 
 
 def _mean_distance(static: MarkerData, a: str, b: str, keep) -> float:
@@ -86,8 +94,20 @@ def _scaled_frame(m: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
+def _times(fn: OsimFunction | None, s: float) -> OsimFunction | None:
+    if fn is None or s == 1.0:
+        return fn
+    return OsimFunction(FunctionKind.MULTIPLIER, np.zeros(0), scale=s, inner=fn)
+
+
 def _scaled_point(p: PathPoint, s: float) -> PathPoint:
-    return replace(p, location_m=np.asarray(p.location_m) * s, frame_M=_scaled_frame(p.frame_M, s))
+    return replace(p, location_m=np.asarray(p.location_m) * s, frame_M=_scaled_frame(p.frame_M, s),
+                   moving=tuple(_times(fn, s) for fn in p.moving))
+
+
+def _scaled_wrap(w: OsimWrapObject, s: float) -> OsimWrapObject:
+    return replace(w, body_M_wrap=_scaled_frame(w.body_M_wrap, s), radius_m=w.radius_m * s,
+                   length_m=w.length_m * s, dimensions_m=np.asarray(w.dimensions_m) * s)
 
 
 def scaled_model(osim: OsimModel, factors: dict[str, float],
@@ -110,32 +130,51 @@ def scaled_model(osim: OsimModel, factors: dict[str, float],
     joints = []
     for j in osim.joints:
         sp = f(j.parent)
-        axes = tuple(
-            ax if ax.is_rotation or sp == 1.0 else replace(
-                ax, function=OsimFunction(FunctionKind.MULTIPLIER, np.zeros(0), scale=sp,
-                                          inner=ax.function))
-            for ax in j.spatial_transform)
+        axes = tuple(ax if ax.is_rotation else replace(ax, function=_times(ax.function, sp))
+                     for ax in j.spatial_transform)
         joints.append(replace(j, parent_M_frame=_scaled_frame(j.parent_M_frame, sp),
                               child_M_frame=_scaled_frame(j.child_M_frame, f(j.child)),
                               spatial_transform=axes))
     markers = {n: replace(m, location_m=np.asarray(m.location_m) * f(m.body))
                for n, m in osim.markers.items()}
-    muscles = {n: replace(m, path=tuple(_scaled_point(p, f(p.body)) for p in m.path))
-               for n, m in osim.muscles.items()}
-    ligaments = {n: replace(m, path=tuple(_scaled_point(p, f(p.body)) for p in m.path))
-                 for n, m in osim.ligaments.items()}
-    return replace(osim, bodies=bodies, joints=tuple(joints), markers=markers, muscles=muscles,
-                   ligaments=ligaments)
+    geometry = replace(osim, bodies=bodies, joints=tuple(joints), markers=markers,
+                       wrap_objects={n: _scaled_wrap(w, f(w.body))
+                                     for n, w in osim.wrap_objects.items()},
+                       muscles={n: replace(m, path=tuple(_scaled_point(p, f(p.body))
+                                                         for p in m.path))
+                                for n, m in osim.muscles.items()},
+                       ligaments={n: replace(m, path=tuple(_scaled_point(p, f(p.body))
+                                                           for p in m.path))
+                                  for n, m in osim.ligaments.items()})
+
+    tf, tf0 = geometry.body_transforms(), osim.body_transforms()
+
+    def ratio(owner, original) -> float:
+        return geometry.path_length(owner, transforms=tf) / osim.path_length(original,
+                                                                              transforms=tf0)
+
+    muscles = {}
+    for n, m in geometry.muscles.items():
+        k = ratio(m, osim.muscles[n])
+        muscles[n] = replace(m, optimal_fiber_length_m=m.optimal_fiber_length_m * k,
+                             tendon_slack_length_m=m.tendon_slack_length_m * k)
+    ligaments = {}
+    for n, m in geometry.ligaments.items():
+        k = ratio(m, osim.ligaments[n])
+        ligaments[n] = replace(m, slack_length_m=m.slack_length_m * k)
+    return replace(geometry, muscles=muscles, ligaments=ligaments)
 
 
 def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
-                   fixed: tuple[str, ...] = ()) -> OsimModel:
-    """The model (``model.osim``) with every marker ``result`` tracked, except those in
-    ``fixed``, moved onto the trial (module docstring). Keep anatomical landmarks (pelvis,
-    heel, toe) fixed when there is no static trial: moving every marker of a segment also
-    rotates the segment's frame, which shifts its joint angles."""
+                   fixed: tuple[str, ...] = (), moved: tuple[str, ...] | None = None
+                   ) -> OsimModel:
+    """The model (``model.osim``) with the markers ``moved`` (default: every marker
+    ``result`` tracked), except those in ``fixed``, moved onto the trial (module docstring).
+    Keep anatomical landmarks (pelvis, heel, toe) fixed when there is no static trial: moving
+    every marker of a segment also rotates the segment's frame, which shifts its joint
+    angles."""
     markers = dict(model.osim.markers)
-    moved = [n for n in result.marker_names if n not in fixed]
+    moved = [n for n in (result.marker_names if moved is None else moved) if n not in fixed]
     sums = {n: np.zeros(3) for n in moved}
     counts = dict.fromkeys(moved, 0)
     for f, c in enumerate(result.values):
@@ -156,9 +195,34 @@ def placed_markers(model: IkModel, result: IkResult, trial: MarkerData,
     return replace(model.osim, markers=markers)
 
 
+def placed_on_static(osim: OsimModel, static: MarkerData, weights: dict[str, float],
+                     time_range_s: tuple[float, float] | None = None,
+                     fixed: tuple[str, ...] = ()) -> tuple[OsimModel, IkResult]:
+    """``osim`` with its markers placed on the static trial (module docstring) and the IK of
+    the averaged static frame. InputError naming the static file when no frame lies in the
+    time range or a weighted marker is missing (:func:`cosim.msk.ik.solve_ik`)."""
+    t = static.time_s
+    keep = np.ones(len(t), bool) if time_range_s is None else (
+        (t >= time_range_s[0] - 1e-9) & (t <= time_range_s[1] + 1e-9))
+    if not keep.any():
+        raise InputError(f"no frame inside the time range {time_range_s}", static.source)
+    mean = {}
+    for name, p in static.markers.items():
+        p = np.array(p[keep], dtype=float)
+        p[np.all(p == 0.0, axis=1)] = np.nan
+        if np.isfinite(p).all(axis=1).any():
+            mean[name] = np.nanmean(p, axis=0)[None, :]
+    frame = MarkerData(static.source, static.rate_Hz, np.array([float(t[keep].mean())]), mean)
+    model = build_ik_model(osim)
+    result = solve_ik(model, frame, IkSettings(markers=tuple(weights), weights=dict(weights)))
+    moved = tuple(n for n in osim.markers if n in mean)
+    return placed_markers(model, result, frame, fixed, moved), result
+
+
 def main(argv=None) -> int:
-    """CLI: ``python -m cosim.msk.scaling SETUP.xml MODEL.osim --side left [--static S.trc]``:
-    scale factors from the static trial and the subject geometry of the scaled model as the
+    """CLI: ``python -m cosim.msk.scaling SETUP.xml MODEL.osim --side left [--static S.trc]
+    [-o SCALED.osim]``: scale factors from the static trial, the scaled model written as an
+    ``.osim`` with ``-o``, and the subject geometry of the scaled model as the
     ``load.driver_options`` of a study config (YAML on stdout)."""
     import argparse
     import sys
@@ -170,6 +234,7 @@ def main(argv=None) -> int:
     from cosim.msk.osim import read_osim
     from cosim.msk.readers.markers import read_markers
     from cosim.msk.readers.scale_setup import read_scale_setup
+    from cosim.msk.readers.scaled_osim import write_subject_model
     from cosim.msk.subject import subject_settings_from_osim
 
     parser = argparse.ArgumentParser(prog="python -m cosim.msk.scaling",
@@ -180,6 +245,7 @@ def main(argv=None) -> int:
     parser.add_argument("--lab-frame", default="y_up")
     parser.add_argument("--side", choices=("left", "right"), required=True,
                         help="the leg of the study's knee")
+    parser.add_argument("-o", "--output", help="write the scaled model to this .osim")
     args = parser.parse_args(argv)
     try:
         setup = read_scale_setup(args.setup)
@@ -190,6 +256,9 @@ def main(argv=None) -> int:
                                 setup.measurements, setup.time_range_s)
         subject = subject_settings_from_osim(scaled_model(osim, factors, setup.mass_kg),
                                              Side(args.side))
+        if args.output:
+            write_subject_model(args.model, args.setup, args.output, args.lab_frame,
+                                static_path)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
