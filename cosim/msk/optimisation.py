@@ -12,7 +12,8 @@ actuators ``r`` [N m] penalised with optimal torque ``r_opt``, and the criterion
 (:class:`Recruitment`): ``p = 2`` with ``w = 1`` (sum of squared activations), ``p = 2`` with
 ``w`` proportional to the muscle volume (PCSA x optimal fibre length, i.e. F0 x l_opt,
 normalised to mean 1; Happee 1994; :func:`cosim.msk.knee_cycle.volume_weights`), or
-``p = 3`` (Crowninshield & Brand 1981).
+``p = 3`` (Crowninshield & Brand 1981); optional per-muscle weights (``weights=``) multiply
+``w``.
 
 Hill muscles (:attr:`MuscleModel.RIGID_TENDON`, :mod:`cosim.msk.hill`): the tension is
 ``F = a s + p`` with a per-frame strength ``s`` (F0 scaled by force-length, force-velocity and
@@ -20,22 +21,17 @@ pennation) and passive force ``p``; :meth:`StaticOptimisation.solve` takes both 
 ``R diag(s) a + r = tau - R p``, which is the same problem with the columns of ``R`` scaled by
 ``s / F0``: the problem built once serves both models.
 
-Solvers. The squared criteria are a strictly convex QP: eliminating the reserves
-(``r = tau - B a``, ``B = R diag(F0)``) leaves the box-constrained least squares
-``min |diag(sqrt(w)) a|^2 + |(tau - B a) / r_opt|^2``, ``0 <= a <= 1``. Each frame first tries
-the previous frame's active set: with the bounds fixed there, the rest is an
-equality-constrained QP solved in closed form and kept when it meets the KKT conditions
-(:meth:`StaticOptimisation._polished`), else the active set is updated (primal-dual active set,
-at most six updates); most gait frames end there. Otherwise the
-bounded-variable least-squares active-set method (BVLS, Stark & Parker 1995;
-``scipy.optimize.lsq_linear``) finds the exact optimum, polished on its active set the same way:
-inactive muscles get exactly zero force and equilibrium holds to round-off. The cubed criterion
-is solved by IPOPT (interior point, constraint-violation tolerance 1e-10), through a
-``casadi.Opti`` problem with parameters (``R``, ``tau``) built once, turned into a function
-(``opti.to_function``) and warm-started from the previous frame. (IPOPT on the squared criteria
-took 8 ms per frame against about 0.1 ms for the warm-started active set; CasADi's ``qrqp``
-returned activations below their bound on some gait frames, and qpOASES prints a licence banner
-that cannot be switched off in the PyPI build.)
+Solvers. The squared criteria are a strictly convex QP, solved exactly by the primal
+active-set method of :func:`cosim.msk.active_set.solve_recruitment_qp`, warm-started from the
+previous frame's solution and its muscles at a bound (one or two ``k x k`` solves on most gait
+frames, inactive muscles at exactly zero force, equilibrium to round-off); the FDK knee uses
+the same solver for its recruitment. The cubed criterion is solved by IPOPT (interior point,
+constraint-violation tolerance 1e-10), through a ``casadi.Opti`` problem with parameters
+(``R``, ``tau``) built once, turned into a function (``opti.to_function``) and warm-started
+from the previous frame. (IPOPT on the squared criteria took 8 ms per frame against about
+0.1 ms for the warm-started active set; CasADi's ``qrqp`` returned activations below their
+bound on some gait frames, and qpOASES prints a licence banner that cannot be switched off in
+the PyPI build.) A call that fails from the warm start is retried once from the cold start.
 """
 
 import logging
@@ -45,7 +41,8 @@ from enum import Enum
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import lsq_linear
+
+from cosim.msk.active_set import solve_recruitment_qp
 
 __all__ = ["FrameSolution", "MuscleModel", "Recruitment", "StaticOptimisation",
            "StaticOptimisationSettings"]
@@ -109,11 +106,18 @@ class StaticOptimisation:
     n_dofs : number of actuated DOFs k.
     settings : :class:`StaticOptimisationSettings`.
     volume_weights : (m,) weights for VOLUME_WEIGHTED_SQUARED (mean 1); ignored otherwise.
+    weights : (m,) positive per-muscle weights ``w_i`` of the criterion (default 1), multiplying
+        the volume weights of VOLUME_WEIGHTED_SQUARED.
+
+    Attributes
+    ----------
+    iterations : equality-constrained solves of the last squared-criterion call
+        (:func:`cosim.msk.active_set.solve_recruitment_qp`).
     """
 
     def __init__(self, max_force_N: ArrayLike, n_dofs: int,
                  settings: StaticOptimisationSettings = StaticOptimisationSettings(),
-                 volume_weights: ArrayLike | None = None):
+                 volume_weights: ArrayLike | None = None, weights: ArrayLike | None = None):
         f0 = np.asarray(max_force_N, dtype=float)
         m, k = len(f0), int(n_dofs)
         self.settings, self.f0, self.k = settings, f0, k
@@ -122,10 +126,19 @@ class StaticOptimisation:
             if volume_weights is None:
                 raise ValueError("VOLUME_WEIGHTED_SQUARED needs volume_weights")
             w = np.asarray(volume_weights, dtype=float)
+        if weights is not None:
+            weights = np.asarray(weights, dtype=float)
+            if weights.shape != (m,) or not np.all(weights > 0):
+                raise ValueError(f"weights must be ({m},) and positive, got shape "
+                                 f"{weights.shape}")
+            w = w * weights
         power = 3 if settings.criterion is Recruitment.ACTIVATION_CUBED else 2
         self._weights, self._power = w, power
-        self._a0, self._r0 = np.full(m, 0.05), np.zeros(k)
-        if power == 2:  # squared criteria: active set / BVLS, no interior-point problem
+        self.iterations = 0
+        # cold start: the active set from all muscles at zero, IPOPT from the interior
+        self._cold_a = np.zeros(m) if power == 2 else np.full(m, 0.05)
+        self._a0, self._r0 = self._cold_a, np.zeros(k)
+        if power == 2:  # squared criteria: the active-set QP, no interior-point problem
             return
         r_opt = settings.reserve_optimal_torque_Nm
         opti = ca.Opti()
@@ -143,65 +156,9 @@ class StaticOptimisation:
         self._fn = opti.to_function("static_optimisation", [moment_arms, tau, a, r], [a, r],
                                     ["moment_arms", "tau", "a0", "r0"], ["a", "r"])
 
-    def _equality_qp(self, a_mat, t, lower, upper):
-        """The squared criteria with the activations of ``lower`` at 0 and of ``upper`` at 1.
-
-        The rest is an equality-constrained QP, ``min x^T H x / 2`` s.t. ``B x = b``, solved in
-        closed form, ``x = H^-1 B^T (B H^-1 B^T)^-1 b``. Returns the activations (unclipped),
-        reserves and bound multipliers ``g = 2 w a - B^T lambda`` (None if singular).
-        """
-        r_opt = self.settings.reserve_optimal_torque_Nm
-        free = ~(lower | upper)
-        b = t - a_mat[:, upper].sum(axis=1)
-        h_inv = np.r_[1.0 / (2.0 * self._weights[free]), np.full(self.k, r_opt ** 2 / 2.0)]
-        bm = np.hstack([a_mat[:, free], np.eye(self.k)])
-        try:
-            lam = np.linalg.solve((bm * h_inv) @ bm.T, b)
-        except np.linalg.LinAlgError:
-            return None
-        x = h_inv * (bm.T @ lam)
-        a_new = np.where(upper, 1.0, 0.0)
-        a_new[free] = x[:free.sum()]
-        return a_new, x[free.sum():], 2.0 * self._weights * a_new - a_mat.T @ lam
-
-    def _polished(self, a_mat, t, a, max_updates: int = 0):
-        """Exact optimum of the squared criteria on the active set of a guess ``a``.
-
-        With the bounds fixed where the guess has them (``a < 1e-4`` at 0, ``a > 1 - 1e-4`` at 1)
-        the rest is solved in closed form (:meth:`_equality_qp`) and kept when it satisfies the
-        KKT conditions (bounds, and bound multipliers of the right sign); then inactive
-        activations are exactly 0 and equilibrium holds to round-off. Otherwise up to
-        ``max_updates`` primal-dual active-set updates (Hintermueller et al. 2002: activations
-        beyond a bound join it, bounds with a multiplier of the wrong sign are freed) are tried.
-        Returns ``(a, r)`` or None.
-        """
-        lower, upper = a < 1e-4, a > 1.0 - 1e-4
-        for _ in range(max_updates + 1):
-            out = self._equality_qp(a_mat, t, lower, upper)
-            if out is None:
-                return None
-            a_new, r, grad = out
-            free = ~(lower | upper)
-            below, above = free & (a_new < -1e-12), free & (a_new > 1.0 + 1e-12)
-            wrong_low, wrong_up = lower & (grad < -1e-8), upper & (grad > 1e-8)
-            if not (below.any() or above.any() or wrong_low.any() or wrong_up.any()):
-                return np.clip(a_new, 0.0, 1.0), r
-            lower = (lower & ~wrong_low) | below
-            upper = (upper & ~wrong_up) | above
-        return None
-
     def _solve_once(self, r_mat, t, a0, r0):
         a, r = self._fn(r_mat, t, a0, r0)
         return np.asarray(a).ravel(), np.asarray(r).ravel()
-
-    def _least_squares(self, b_mat, t):
-        """Exact optimum of the squared criteria (BVLS), polished on its active set."""
-        r_opt = self.settings.reserve_optimal_torque_Nm
-        lhs = np.vstack([np.diag(np.sqrt(self._weights)), b_mat / r_opt])
-        rhs = np.r_[np.zeros(len(self.f0)), t / r_opt]
-        a = lsq_linear(lhs, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x
-        polished = self._polished(b_mat, t, a)
-        return polished if polished is not None else (a, t - b_mat @ a)
 
     def solve(self, moment_arms: ArrayLike, tau: ArrayLike, strength_N: ArrayLike | None = None,
               passive_N: ArrayLike | None = None) -> FrameSolution:
@@ -228,17 +185,20 @@ class StaticOptimisation:
         r_eff = r_mat * (s / self.f0)  # columns scaled: R diag(s) a = r_eff diag(F0) a
         t_eff = t - r_mat @ p
         b_mat = r_eff * self.f0
-        starts = ((self._a0, self._r0), (np.full(len(self.f0), 0.05), np.zeros(self.k)))
-        for attempt, (a0, r0) in enumerate(starts):
+        starts = ((self._a0, self._r0), (self._cold_a, np.zeros(self.k)))
+        for a0, r0 in starts:
             if self._power == 2:
-                warm = self._polished(b_mat, t_eff, a0, 6) if attempt == 0 else None
-                a, r = warm if warm is not None else self._least_squares(b_mat, t_eff)
+                qp = solve_recruitment_qp(b_mat, t_eff, self._weights,
+                                          self.settings.reserve_optimal_torque_Nm, a0)
+                a, r, converged = qp.activation, qp.reserve_Nm, qp.success
+                self.iterations = qp.iterations
             else:
                 a, r = self._solve_once(r_eff, t_eff, a0, r0)
-                a = np.clip(a, 0.0, 1.0)
+                a, converged = np.clip(a, 0.0, 1.0), True
             force = a * s + p
             residual = float(np.max(np.abs(r_mat @ force + r - t))) if len(t) else 0.0
-            ok = bool(np.all(np.isfinite(a)) and residual <= 1e-6 * max(1.0, np.abs(t).max()))
+            ok = bool(converged and np.all(np.isfinite(a))
+                      and residual <= 1e-6 * max(1.0, np.abs(t).max()))
             if ok:  # warm start the next frame; otherwise retry once from a cold start
                 self._a0, self._r0 = a, r
                 break

@@ -22,7 +22,6 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from cosim.implant.patella import PatellarButton, TrochlearGroove, fit_trochlea
-from cosim.msk.fdk.recruitment import ActiveSetRecruitment
 from cosim.msk.fdk.result import Evaluation
 from cosim.msk.fdk.settings import (
     ROTATIONAL,
@@ -131,10 +130,8 @@ class FdkKnee:
     contact : :class:`~cosim.msk.fdk.TibiofemoralContact` on the current insert.
     ligaments : placed bundles.
     settings : :class:`~cosim.msk.fdk.FdkSettings`.
-    recruitment : the static optimisation of the actuated DOFs, anything with
-        ``solve(moment_arms, tau) -> FrameSolution``
-        (:class:`~cosim.msk.fdk.recruitment.ActiveSetRecruitment`,
-        :class:`~cosim.msk.optimisation.StaticOptimisation`; None without muscles).
+    recruitment : the static optimisation of the actuated DOFs
+        (:class:`~cosim.msk.optimisation.StaticOptimisation`; None without muscles).
     actuated : (k,) indices of the actuated coordinates.
     patellofemoral : :class:`~cosim.msk.fdk.PatellofemoralContact` (None: the held patellar
         track).
@@ -144,7 +141,7 @@ class FdkKnee:
 
     def __init__(self, lm: LowerLimbModel, contact: TibiofemoralContact,
                  ligaments: PlacedLigaments, settings: FdkSettings,
-                 recruitment: ActiveSetRecruitment | StaticOptimisation | None,
+                 recruitment: StaticOptimisation | None,
                  actuated: NDArray[np.int64],
                  patellofemoral: PatellofemoralContact | None = None,
                  fixed_muscle_force: NDArray | None = None):

@@ -21,7 +21,6 @@ from cosim.core.errors import InputError
 from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import KneeCycle
 from cosim.msk.dynamics import ground_wrench, right_leg_states
-from cosim.msk.fdk.recruitment import ActiveSetRecruitment
 from cosim.msk.fdk.residual import FdkKnee, joint_line_height, quadriceps_preload
 from cosim.msk.fdk.result import Evaluation, FdkResult, FrameSolve
 from cosim.msk.fdk.settings import (
@@ -297,9 +296,9 @@ def build_knee(lm: LowerLimbModel, joint_line_y_m: float, contact: TibiofemoralC
                patellofemoral: PatellofemoralContact | None = None,
                fixed_muscle_force: NDArray | None = None) -> FdkKnee:
     """The FDK workspace of a model: ligaments placed on the joint line, the recruitment of
-    the actuated DOFs (None when ``muscles`` or ``settings.muscles`` is False): the warm-started
-    :class:`~cosim.msk.fdk.recruitment.ActiveSetRecruitment` for the squared criteria, IPOPT
-    (:class:`~cosim.msk.optimisation.StaticOptimisation`) for the cubed one."""
+    the actuated DOFs (None when ``muscles`` or ``settings.muscles`` is False): the
+    :class:`~cosim.msk.optimisation.StaticOptimisation` of the rigid knee (its warm-started
+    active-set QP for the squared criteria, IPOPT for the cubed one)."""
     placed = place_ligaments(lm, settings.ligament_set(), joint_line_y_m)
     act = lm.indices(msk_settings.actuated)
     so = None
@@ -307,9 +306,7 @@ def build_knee(lm: LowerLimbModel, joint_line_y_m: float, contact: TibiofemoralC
         criterion = msk_settings.optimisation.criterion
         weights = volume_weights(lm) if criterion is \
             Recruitment.VOLUME_WEIGHTED_SQUARED else None
-        kind = (StaticOptimisation if criterion is Recruitment.ACTIVATION_CUBED
-                else ActiveSetRecruitment)
-        so = kind(lm.max_force_N, len(act), msk_settings.optimisation, weights)
+        so = StaticOptimisation(lm.max_force_N, len(act), msk_settings.optimisation, weights)
     return FdkKnee(lm, contact, placed, settings, so, act, patellofemoral, fixed_muscle_force)
 
 

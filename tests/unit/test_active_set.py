@@ -1,0 +1,85 @@
+"""The squared recruitment QP (cosim.msk.active_set, used by StaticOptimisation and the FDK
+knee) is the unique optimum: it agrees with an independent bounded-variable least-squares
+solve (scipy BVLS on the reserve-eliminated problem) on seeded random problems with muscles at
+both bounds, with and without per-muscle weights, in equilibrium to round-off, and a warm start
+along a path of nearby problems needs one or two solves."""
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from cosim.msk.active_set import solve_recruitment_qp
+from cosim.msk.optimisation import Recruitment, StaticOptimisation, StaticOptimisationSettings
+
+M, K = 30, 5
+
+
+def _problem(rng, load_Nm):
+    arms = rng.uniform(-0.05, 0.05, (K, M))
+    return arms, rng.uniform(-load_Nm, load_Nm, K)
+
+
+def _bvls(b_mat, tau, w, r_opt):
+    """min |sqrt(w) a|^2 + |(tau - B a) / r_opt|^2, 0 <= a <= 1 (the reserves eliminated)."""
+    lhs = np.vstack([np.diag(np.sqrt(w)), b_mat / r_opt])
+    rhs = np.r_[np.zeros(b_mat.shape[1]), tau / r_opt]
+    return lsq_linear(lhs, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-13).x
+
+
+@pytest.mark.parametrize("criterion", [Recruitment.ACTIVATION_SQUARED,
+                                       Recruitment.VOLUME_WEIGHTED_SQUARED])
+@pytest.mark.parametrize("per_muscle", [False, True])
+def test_static_optimisation_is_the_bvls_optimum(criterion, per_muscle):
+    rng = np.random.default_rng(11)
+    f0 = rng.uniform(200.0, 3000.0, M)
+    volume = rng.uniform(0.5, 1.5, M)
+    volume /= volume.mean()
+    extra = rng.uniform(0.2, 5.0, M) if per_muscle else None
+    w = (volume if criterion is Recruitment.VOLUME_WEIGHTED_SQUARED else np.ones(M)) \
+        * (extra if per_muscle else 1.0)
+    so = StaticOptimisation(f0, K, StaticOptimisationSettings(criterion=criterion), volume,
+                            weights=extra)
+    at_upper = 0
+    for load in (20.0, 200.0, 600.0, 2000.0):  # from all free to many at a = 1
+        arms, tau = _problem(rng, load)
+        sol = so.solve(arms, tau)
+        assert sol.success
+        np.testing.assert_allclose(sol.activation, _bvls(arms * f0, tau, w, 1.0), atol=1e-7)
+        assert sol.residual_Nm <= 1e-9 * load
+        assert sol.activation.min() >= 0.0 and sol.activation.max() <= 1.0
+        at_upper += int((sol.activation == 1.0).sum())
+    assert at_upper > 0  # the upper bound was exercised
+
+
+def test_weights_shift_the_load_to_the_cheaper_muscle():
+    """One DOF, two equal muscles, weights w1, w2: a_i = tau / (r F0) * (1/w_i) / sum(1/w)
+    (Lagrange; the reserve is penalised hard)."""
+    f0, r, tau = np.array([1000.0, 1000.0]), 0.05, 30.0
+    w = np.array([1.0, 4.0])
+    so = StaticOptimisation(f0, 1, StaticOptimisationSettings(reserve_optimal_torque_Nm=1e-4),
+                            weights=w)
+    sol = so.solve(np.array([[r, r]]), np.array([tau]))
+    expected = tau / (r * f0[0]) * (1 / w) / (1 / w).sum()
+    np.testing.assert_allclose(sol.activation, expected, rtol=1e-6)
+
+
+def test_weights_are_checked():
+    with pytest.raises(ValueError, match="weights"):
+        StaticOptimisation(np.ones(3), 1, weights=np.array([1.0, -1.0, 1.0]))
+
+
+def test_warm_start_along_a_path_needs_few_solves():
+    rng = np.random.default_rng(5)
+    f0 = rng.uniform(200.0, 3000.0, M)
+    so = StaticOptimisation(f0, K)
+    arms, tau = _problem(rng, 300.0)
+    so.solve(arms, tau)
+    its = []
+    for _ in range(10):  # small steps, as between the FDK's residuals
+        arms = arms + rng.normal(0.0, 1e-5, arms.shape)
+        tau = tau + rng.normal(0.0, 0.05, K)
+        a = so.solve(arms, tau)
+        its.append(so.iterations)
+        cold = solve_recruitment_qp(arms * f0, tau, np.ones(M), 1.0)
+        np.testing.assert_allclose(a.activation, cold.activation, atol=1e-9)
+    assert np.mean(its) <= 2.0
