@@ -4,6 +4,9 @@
     python benchmarks/bench_fdk.py --scar          # + intact vs 0.3 mm medial scar
     python benchmarks/bench_fdk.py --validate DATA # PS ss1/ss3/ss8 vs eTibia, ss9/ss11
                                    [--keep-pcl]    # ... with the PCL (a CR knee)
+                                   [--figures DIR] # where the blind-trial CSVs go (docs/figures)
+    python benchmarks/bench_fdk.py --compare-old   # + each cycle with the previous solver (LM on
+                                                   # |r|^2, differenced Jacobians)
     options: --frames 101 --element-size 2e-3 --design cr_conforming
              --patella free|held|both (default both for the cycle; --scar and --validate use
              the one given, default held)
@@ -17,6 +20,8 @@ button and the groove fitted to the model's held track (:func:`cosim.msk.fdk.pat
 import argparse
 import functools
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -69,11 +74,14 @@ def summary(res, bw):
     }
 
 
-def validate(data_dir, element_size, keep_pcl=False, free_patella=False):
+def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures=None):
     """FDK on Grand Challenge PS (the default parametric insert, as in the rigid-knee
     validation; PCL resected unless ``keep_pcl``: seed 000 models this subject's implant as
     cruciate-retaining with a PCL): RMSE [BW] and r of the medial, lateral and total contact
-    force against the eTibia for ss1, ss3, ss8; peaks of ss9 / ss11."""
+    force against the eTibia for ss1, ss3, ss8; peaks of ss9 / ss11, whose curves go to
+    ``figures/validation_ps_<trial>_fdk.csv`` (``_fdk-free`` with the free patella; columns
+    ``gait_percent,total_N,medial_N,lateral_N``, the format of the rigid knee's
+    ``cosim.msk.validation`` report) when ``figures`` is given."""
     from cosim.core.data_dir import find_data_dir
     from cosim.msk.grand_challenge import load_grand_challenge_trial
     from cosim.msk.readers.etibia import read_etibia
@@ -105,6 +113,41 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False):
             print(f"{name:<6}{'(no measurement)':>42}{res.force_total_N.max() / bw:8.2f}"
                   f"{conv:>9}{t:8.1f}  peak medial {res.force_medial_N.max() / bw:.2f}, "
                   f"lateral {res.force_lateral_N.max() / bw:.2f} BW")
+            if figures is not None:
+                conf = "fdk-free" if free_patella else "fdk"
+                path = Path(figures) / f"validation_ps_{name}_{conf}.csv"
+                table = np.column_stack([res.gait_percent, res.force_total_N,
+                                         res.force_medial_N, res.force_lateral_N])
+                np.savetxt(path, table, delimiter=",", comments="", fmt="%.6g",
+                           header="gait_percent,total_N,medial_N,lateral_N")
+                print(f"      wrote {path} ({int((~res.converged).sum())} frames not "
+                      f"converged: {np.flatnonzero(~res.converged).tolist()})")
+
+
+def report(res, t_fdk, label, t_rigid, free):
+    """Print one cycle's time, its parts and convergence."""
+    tm = res.timing_s
+    aim = 10.0 if free else 5.0  # issue #15's aims for the 101-frame cycle [s]
+    print(f"FDK cycle, {label}  {t_fdk:7.2f} s  "
+          f"(ratio to the {aim:.0f} s aim: {t_fdk / aim:.1f}; to the rigid knee: "
+          f"{t_fdk / t_rigid:.1f})")
+    for key in ("contact", "contact_pf", "ligaments", "recruitment", "dynamics"):
+        print(f"  {key:<12} {tm[key]:7.2f} s  {tm[key] / tm['total']:6.1%}")
+    print(f"  frames converged {int(res.converged.sum())}/{len(res.converged)}, "
+          f"LM iterations mean {res.iterations.mean():.1f}, max {res.iterations.max()}, "
+          f"max regularisation share {res.regularisation_share.max():.4f}")
+    if free:
+        pfl = -np.degrees(res.patella_q[:, 3])
+        flex = np.degrees(res.pose[:, 0])
+        k = np.argmax(flex)
+        print(f"  patellofemoral force peak {res.patellofemoral_force_N.max():.0f} N, "
+              f"tendon peak {np.nanmax(res.patellar_tendon_N):.0f} N; at peak flexion "
+              f"{flex[k]:.0f} deg: patellar flexion {pfl[k]:.1f} deg "
+              f"(ratio {pfl[k] / flex[k]:.2f}), tilt "
+              f"{np.degrees(res.patella_q[k, 4]):.1f}, rotation "
+              f"{np.degrees(res.patella_q[k, 5]):.1f} deg, shift "
+              f"{res.patella_q[k, 2] * 1e3:.1f} mm; max |patella residual| "
+              f"{np.abs(res.patella_residual).max():.3f} N m")
 
 
 def main():
@@ -116,9 +159,14 @@ def main():
     ap.add_argument("--validate", metavar="DATA_DIR")
     ap.add_argument("--keep-pcl", action="store_true", help="validation with the PCL")
     ap.add_argument("--patella", choices=("free", "held", "both"), default=None)
+    ap.add_argument("--figures", help="folder for the blind-trial CSVs of --validate")
+    ap.add_argument("--compare-old", action="store_true",
+                    help="also run each cycle with the previous solver (energy_merit=False, "
+                         "secant_jacobian=False)")
     args = ap.parse_args()
     if args.validate:
-        validate(args.validate, args.element_size, args.keep_pcl, args.patella == "free")
+        validate(args.validate, args.element_size, args.keep_pcl, args.patella == "free",
+                 args.figures)
         return
     implant = build_implant(DESIGNS[args.design], element_size=args.element_size)
     trial = generic_gait(n_frames=args.frames)
@@ -131,29 +179,25 @@ def main():
     print(f"rigid knee cycle            {t_rigid:7.2f} s")
     modes = {"free": (True,), "held": (False,), "both": (False, True)}[args.patella or "both"]
     results = {}
+    variants = [("energy Newton, secant Jacobian", settings)]
+    if args.compare_old:
+        variants.append(("old: LM, differenced Jacobian",
+                         replace(settings, energy_merit=False, secant_jacobian=False)))
     for free in modes:
-        res, t_fdk = run(implant, trial, settings, free)
-        results[free] = res
-        tm = res.timing_s
-        print(f"FDK cycle, {'free' if free else 'held'} patella    {t_fdk:7.2f} s  (ratio to the "
-              f"30 s aim: {t_fdk / 30:.2f}; to the rigid knee: {t_fdk / t_rigid:.1f})")
-        for key in ("contact", "contact_pf", "ligaments", "recruitment", "dynamics"):
-            print(f"  {key:<12} {tm[key]:7.2f} s  {tm[key] / tm['total']:6.1%}")
-        print(f"  frames converged {int(res.converged.sum())}/{len(res.converged)}, "
-              f"LM iterations mean {res.iterations.mean():.1f}, max {res.iterations.max()}, "
-              f"max regularisation share {res.regularisation_share.max():.4f}")
-        if free:
-            pfl = -np.degrees(res.patella_q[:, 3])
-            flex = np.degrees(res.pose[:, 0])
-            k = np.argmax(flex)
-            print(f"  patellofemoral force peak {res.patellofemoral_force_N.max():.0f} N, "
-                  f"tendon peak {np.nanmax(res.patellar_tendon_N):.0f} N; at peak flexion "
-                  f"{flex[k]:.0f} deg: patellar flexion {pfl[k]:.1f} deg "
-                  f"(ratio {pfl[k] / flex[k]:.2f}), tilt "
-                  f"{np.degrees(res.patella_q[k, 4]):.1f}, rotation "
-                  f"{np.degrees(res.patella_q[k, 5]):.1f} deg, shift "
-                  f"{res.patella_q[k, 2] * 1e3:.1f} mm; max |patella residual| "
-                  f"{np.abs(res.patella_residual).max():.3f} N m")
+        for label, variant in variants:
+            res, t_fdk = run(implant, trial, variant, free)
+            report(res, t_fdk, f"{'free' if free else 'held'} patella, {label}", t_rigid, free)
+            if free not in results:
+                results[free] = res
+                continue
+            ref = results[free]
+            ok = ref.converged & res.converged
+            d = np.abs(ref.pose - res.pose)[ok]
+            rel = np.abs(ref.force_total_N - res.force_total_N)[ok] \
+                / np.maximum(res.force_total_N[ok], 1.0)
+            print(f"  new vs old, {int(ok.sum())} frames converged in both: pose "
+                  f"{np.degrees(d[:, :3]).max():.3f} deg / {d[:, 3:].max() * 1e3:.3f} mm, "
+                  f"total force {rel.max():.2%}")
     if len(results) == 2:
         a, b = results[False], results[True]
         bw = trial.body_weight_N

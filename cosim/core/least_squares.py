@@ -12,9 +12,11 @@ accepted only when it lowers ``|r_s|^2`` (and the caller finds the new state adm
 damping ``lam`` falls after an accepted step and rises after a rejected one. A Jacobian handed
 in from an earlier solve (``jacobian0``, e.g. the previous frame's) is used until a step with it
 fails, then recomputed before any damping; after every accepted step the Jacobian is the one
-at the new point. The solve stops when every scaled residual is at most 1 (converged), after
-``max_iterations``, when the cost has not fallen 10 % in ``stall_window`` iterations, or when no
-damping gives a descent step.
+at the new point, or, with a ``secant`` update (a quasi-Newton Jacobian, e.g. Broyden's
+rank-one update of the part of ``J`` that has no cheap exact form), the updated one, treated
+like a handed-in Jacobian: recomputed when a step with it fails. The solve stops when every
+scaled residual is at most 1 (converged), after ``max_iterations``, when the cost has not
+fallen 10 % in ``stall_window`` iterations, or when no damping gives a descent step.
 
 References: Marquardt DW (1963) J Soc Ind Appl Math 11:431-441; Nocedal J, Wright SJ (2006)
 Numerical Optimization, ch. 10.
@@ -107,7 +109,8 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
                         options: LevenbergMarquardt = LevenbergMarquardt(),
                         jacobian0: ArrayLike | None = None,
                         admissible: Callable[[Any], bool] | None = None,
-                        start: tuple[Array, Any] | None = None) -> LeastSquaresResult:
+                        start: tuple[Array, Any] | None = None,
+                        secant: Callable[..., Array] | None = None) -> LeastSquaresResult:
     """Solve ``r(x) = 0`` to ``|r_i| <= tolerance_i`` (see the module docstring).
 
     Parameters
@@ -120,6 +123,8 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
     jacobian0 : (n, n) Jacobian to start with (recomputed if its first step fails).
     admissible : ``value -> bool``; a trial point that is not is rejected.
     start : ``evaluate(x0)`` when the caller has it already (saves one evaluation).
+    secant : ``(jac, x, value, x_new, value_new) -> (n, n)`` the Jacobian at an accepted point
+        from the one before it (default None: ``jacobian`` at every accepted point).
     """
     o = options
     x = np.array(x0, dtype=float)
@@ -169,10 +174,11 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
                 break
             lam = min(lam * o.damping_increase, o.damping_max)
         if accepted:
+            if np.max(np.abs(rs_t)) > 1.0:
+                jac, fresh = ((jacobian(x_t, r_t, value_t), True) if secant is None
+                              else (secant(jac, x, value, x_t, value_t), False))
             x, r, rs, value, cost = x_t, r_t, rs_t, value_t, cost_t
             lam = max(lam / o.damping_decrease, o.damping_min)
-            if np.max(np.abs(rs)) > 1.0:
-                jac, fresh = jacobian(x, r, value), True
         elif not fresh:
             jac, fresh = jacobian(x, r, value), True
         else:

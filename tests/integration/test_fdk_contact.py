@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cosim.contact import ContactSettings, InsertContact, evaluate_contact, solve_cycle
+from cosim.implant import DESIGNS
 from cosim.implant.parametric import build_implant
 from cosim.msk.fdk import (
     FdkSettings,
@@ -105,3 +106,17 @@ def test_analytic_contact_stiffness_finds_the_same_equilibrium(implant):
     diff = np.abs(fd.pose - analytic.pose)
     assert np.degrees(diff[:, :3]).max() < 0.1 and diff[:, 3:].max() < 1e-4
     np.testing.assert_allclose(analytic.force_total_N, fd.force_total_N, rtol=0.01)
+
+
+def test_a_condyle_lifting_off_does_not_trap_the_solve():
+    """Heel strike of the generic cycle (frames 0-1, 2 mm cr_conforming insert): at frame 1 the
+    medial condyle is about to load, where the least-squares merit |r|^2 has a local minimum
+    that is not a root (the LM alone stalled there with 10 N left on AP, IS and ML). The
+    energy-globalised Newton reaches the equilibrium: every residual within its tolerance, the
+    medial condyle carrying load."""
+    implant = build_implant(DESIGNS["cr_conforming"], element_size=2e-3)
+    res = fdk_trial(generic_gait(n_frames=101), implant,
+                    InsertContact(implant, ContactSettings()), FdkSettings(), frames=[0, 1])
+    assert res.converged.all()
+    assert np.all(np.abs(res.residual) <= FdkSettings().tolerance)
+    assert res.force_medial_N[1] > 0.0

@@ -74,3 +74,29 @@ def test_an_unresisted_load_is_followed_by_capped_steps():
 def test_options_are_checked():
     with pytest.raises(InputError, match="damping_increase"):
         LevenbergMarquardt(damping_increase=1.0)
+
+
+def test_a_secant_update_converges_with_fewer_jacobians():
+    """Broyden's rank-one update between exact Jacobians (recomputed only when a step with
+    the updated one fails) reaches the same root with fewer Jacobian evaluations."""
+    calls = {"exact": 0}
+
+    def counted(x, r, value):
+        calls["exact"] += 1
+        return jacobian(x, r, value)
+
+    def broyden(jac, x, value, x_new, value_new):
+        dx = x_new - x
+        return jac + np.outer(value_new - value - jac @ dx, dx) / (dx @ dx)
+
+    def with_r(x):
+        r = residual(x)[0]
+        return r, r
+
+    exact = levenberg_marquardt(with_r, counted, np.zeros(2), TOL, CAP)
+    n_exact, calls["exact"] = calls["exact"], 0
+    out = levenberg_marquardt(with_r, counted, np.zeros(2), TOL, CAP, secant=broyden)
+    assert exact.converged and out.converged
+    bound = np.abs(np.linalg.inv(jacobian(X_STAR, None, None))) @ TOL
+    assert np.all(np.abs(out.x - X_STAR) <= bound)
+    assert calls["exact"] < n_exact

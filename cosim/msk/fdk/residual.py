@@ -163,6 +163,7 @@ class FdkKnee:
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         self._last_contact: tuple | None = None
         self._linear: tuple | None = None  # (pose, result, dQ/dpose) while linearised
+        self._contact_jac: tuple | None = None  # (pose key, result, dQ/dpose), the last one
         self.differentiable = isinstance(contact, DifferentiableContact)
         self._held_xi: tuple = (None, None)
         # knee flexion's position among the actuated DOFs (the contact's flexion moment)
@@ -241,13 +242,55 @@ class FdkKnee:
             yield
             return
         base = np.ascontiguousarray(pose, dtype=float)
-        c0, jac = self.contact.with_jacobian(base)
-        self._last_contact = (base.tobytes(), c0)
-        self._linear = (base, c0, np.asarray(jac, dtype=float))
+        c0, jac = self.contact_jacobian(base)
+        self._linear = (base, c0, jac)
         try:
             yield
         finally:
             self._linear = None
+
+    def contact_jacobian(self, pose):
+        """The tibiofemoral contact at ``pose`` and its analytic ``dQ/dpose`` (6, 6) (a
+        :class:`DifferentiableContact`), memoised on the pose."""
+        base = np.ascontiguousarray(pose, dtype=float)
+        key = base.tobytes()
+        if self._contact_jac is None or self._contact_jac[0] != key:
+            t0 = time.perf_counter()
+            c, jac = self.contact.with_jacobian(base)
+            self.timer.add("contact", t0)
+            self._contact_jac = (key, c, np.asarray(jac, dtype=float))
+            self._last_contact = (key, c)
+        return self._contact_jac[1], self._contact_jac[2]
+
+    def contact_rows(self, z, var, rows) -> NDArray[np.float64]:
+        """The tibiofemoral contact's part of ``dr/dz`` (rows ``rows`` of the residual,
+        columns the unknowns ``var`` of z): ``-dQ_c/dpose`` on the tibiofemoral rows and pose
+        columns, zero elsewhere."""
+        _, jac = self.contact_jacobian(z[:6])
+        out = np.zeros((len(rows), len(var)))
+        tf, pose = rows < self.n_tf, var < 6
+        out[np.ix_(tf, pose)] = -jac[np.ix_(SECONDARY[rows[tf]], var[pose])]
+        return out
+
+    def secant_jacobian(self, jac, before, after, var, rows) -> NDArray[np.float64]:
+        """``dr/dz`` at the state ``after`` from the one at ``before`` (each ``(z,
+        Evaluation)``): the contact's part exact (:meth:`contact_rows`), the rest (muscles,
+        ligaments, dynamics, a patellofemoral contact) by Broyden's rank-one update in the
+        scaled unknowns ``u = z / cap``: ``J_s += (dr_rest - J_s du) du^T / du^T du``, with
+        ``r_rest = r + Q_c`` on the tibiofemoral rows (Broyden 1965; Nocedal & Wright 2006,
+        eq. 11.27)."""
+        (z0, ev0), (z1, ev1) = before, after
+        rest = jac - self.contact_rows(z0, var, rows)
+        cap = self.cap[rows]
+        du = (z1[var] - z0[var]) / cap
+        dr = ev1.residual[rows] - ev0.residual[rows]
+        tf = rows < self.n_tf
+        dq = (np.asarray(ev1.contact.generalised_force, dtype=float)
+              - np.asarray(ev0.contact.generalised_force, dtype=float))
+        dr[tf] += dq[SECONDARY[rows[tf]]]
+        rest_s = rest * cap
+        rest_s += np.outer(dr - rest_s @ du, du) / (du @ du)
+        return rest_s / cap + self.contact_rows(z1, var, rows)
 
     def _pf_wrench(self):
         """Patellofemoral contact at the current kinematics: its result and the world wrenches

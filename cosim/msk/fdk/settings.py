@@ -93,6 +93,14 @@ class FdkSettings:
         towards the neutral pose (200 N/m, 0.2 N m/rad).
     max_step_m, max_step_rad : largest change of a secondary DOF per iteration (1 mm, 0.03 rad).
     fd_step_m, fd_step_rad : forward-difference steps of the Jacobian (1e-7 m, 1e-6 rad).
+    energy_merit : the secondary solve with the tensions held is Newton globalised by the
+        potential energy, whose gradient the residual is, before LM on ``|r|^2`` (default
+        True; see :func:`cosim.msk.fdk.solver._energy_newton`: the least-squares merit has
+        non-root local minima where a condyle lifts off); False: LM only.
+    secant_jacobian : with a contact that gives its stiffness (``DifferentiableContact``), the
+        Jacobian after an accepted step is the secant one: the contact's part exact, the rest
+        (muscles, ligaments, dynamics) by Broyden's update, differenced again only when a step
+        with it fails (default True; False: forward differences at every accepted step).
     block_sweeps : with a free patella, patella / tibiofemoral Gauss-Seidel sweeps per secondary
         solve before the joint LM (default 1, see
         :func:`cosim.msk.fdk.solver.solve_secondary`; on swing
@@ -122,6 +130,8 @@ class FdkSettings:
     max_step_rad: float = 0.03
     fd_step_m: float = 1e-7
     fd_step_rad: float = 1e-6
+    energy_merit: bool = True
+    secant_jacobian: bool = True
     block_sweeps: int = 1
     quadriceps_tone_N: float = 50.0
     muscles: bool = True

@@ -70,11 +70,15 @@ def _fd_jacobian(knee: FdkKnee, fn, z, r0, block=None):
     return jac
 
 
-def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None):
+def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=True):
     """LM on r(z) = 0 (or on one block of it, the other unknowns held) with the muscle tensions
-    held; the first step reuses the block's Jacobian of the previous pass or frame. Returns
-    (z, evaluation, iterations)."""
+    held; the first step reuses the block's Jacobian of the previous pass or frame. With a
+    differentiable contact (and ``quasi_newton``) the Jacobian after an accepted step is the
+    secant one (:meth:`FdkKnee.secant_jacobian`: the contact's part exact, the rest by Broyden's
+    update), differenced again only when a step with it fails. Returns (z, evaluation,
+    iterations)."""
     var, rows = _block(knee, block)
+    at = [None]  # the state of the last Jacobian
 
     def evaluate(x):
         p = z.copy()
@@ -83,14 +87,109 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None):
         return ev.residual[rows], (p, ev)
 
     def jacobian(x, r, value):
+        at[0] = value[0]
         return _fd_jacobian(knee, fn, value[0], value[1].residual, block)
 
+    def secant(jac, x, value, x_new, value_new):
+        at[0] = value_new[0]
+        return knee.secant_jacobian(jac, value, value_new, var, rows)
+
+    quasi = quasi_newton and knee.differentiable and knee.settings.secant_jacobian
+    start = knee.jacobian.get(block) if reuse else None
+    if start is not None and quasi:  # the stored rest plus the contact's part here
+        start = start + knee.contact_rows(z, var, rows)
     out = levenberg_marquardt(evaluate, jacobian, z[var], knee.tol[rows], knee.cap[rows],
                               replace(_LM, max_iterations=max(int(budget), 0)),
-                              jacobian0=knee.jacobian.get(block) if reuse else None)
-    knee.jacobian[block] = out.jacobian
+                              jacobian0=start, secant=secant if quasi else None)
+    jac = out.jacobian
+    if quasi:  # store the part without the contact, which the next start adds at its state
+        jac = jac - knee.contact_rows(z if at[0] is None else at[0], var, rows)
+    knee.jacobian[block] = jac
     p, ev = out.value
     return p, ev, out.iterations
+
+
+def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True):
+    """Newton on r(z) = 0 (one block, the other unknowns held) with the muscle tensions held,
+    globalised by the potential energy ``U`` whose gradient ``r`` is (ligaments, held muscle
+    tensions, the frictionless contact, the loads of the prescribed motion and the regularising
+    springs are all conservative; the FDK's residuals are tested to be ``dU/dz``).
+
+    In the unknowns scaled by their step caps, ``u = z / cap``: ``g = cap r``,
+    ``H = sym(diag(cap) J diag(cap))``; the step ``d = -(H + mu I)^-1 g`` with the smallest
+    ``mu >= 0`` (from 0, 1e-10 max|diag H|, then x4) that makes the matrix positive definite
+    (then ``d`` descends ``U``), capped at one cap per unknown, and halved until the energy
+    change along it, ``dU = (g + g(u + d)) . d / 2`` (trapezoidal rule of ``int r dz``), is
+    negative. The least-squares merit ``|r|^2`` of :func:`_newton` has non-root local minima
+    where a condyle just lifts off (the contact stiffness jumps there, and the Gauss-Newton
+    directions of both sides raise ``|r|``); the energy has none. The Jacobian: the stored one
+    of the previous pass or frame to start, then, with a differentiable contact and
+    ``FdkSettings.secant_jacobian``, the secant one (:meth:`FdkKnee.secant_jacobian`);
+    differenced afresh (:func:`_fd_jacobian`) when a step with an inherited or updated one finds
+    no energy descent. Returns (z, evaluation, iterations, converged).
+    """
+    var, rows = _block(knee, block)
+    cap = knee.cap[rows]
+    quasi = knee.differentiable and knee.settings.secant_jacobian
+    jac, fresh = None, False
+    if reuse and quasi and knee.jacobian.get(block) is not None:
+        jac = knee.jacobian[block] + knee.contact_rows(z, var, rows)
+    ev = fn(z)
+    its = 0
+    while its < budget:
+        r = ev.residual[rows]
+        if np.all(np.abs(r) <= knee.tol[rows]):
+            break
+        its += 1
+        if jac is None:
+            jac, fresh = _fd_jacobian(knee, fn, z, ev.residual, block), True
+        h = jac * cap * cap[:, None]
+        h = 0.5 * (h + h.T)
+        g = cap * r
+        mu, scale = 0.0, max(float(np.abs(np.diag(h)).max()), 1e-300)
+        while True:
+            try:
+                np.linalg.cholesky(h + mu * np.eye(len(g)))
+                break
+            except np.linalg.LinAlgError:
+                mu = max(4.0 * mu, 1e-10 * scale)
+        d = -np.linalg.solve(h + mu * np.eye(len(g)), g)
+        d /= max(1.0, float(np.abs(d).max()))
+        alpha, accepted = 1.0, None
+        while alpha > 1e-6:
+            p = z.copy()
+            p[var] += alpha * d * cap
+            ev_t = fn(p)
+            if 0.5 * (g + cap * ev_t.residual[rows]) @ (alpha * d) < 0.0:
+                accepted = (p, ev_t)
+                break
+            alpha *= 0.5
+        if accepted is None:
+            if fresh:  # no energy descent along the exact Newton direction: stalled
+                break
+            jac = None  # an inherited or updated Jacobian: difference it afresh
+            continue
+        if quasi:
+            jac, fresh = knee.secant_jacobian(jac, (z, ev), accepted, var, rows), False
+        else:
+            jac = None
+        z, ev = accepted
+    if quasi and jac is not None:  # the part without the contact, for the next start
+        knee.jacobian[block] = jac - knee.contact_rows(z, var, rows)
+    return z, ev, its, bool(np.all(np.abs(ev.residual[rows]) <= knee.tol[rows]))
+
+
+def _held_solve(knee: FdkKnee, fn, z, budget, reuse=True, block=None):
+    """The secondary solve of one block with the tensions held: the energy-globalised Newton
+    (:func:`_energy_newton`, ``FdkSettings.energy_merit``), then, if it has not converged, LM
+    (:func:`_newton`) from where it stopped with the iterations left."""
+    its = 0
+    if knee.settings.energy_merit:
+        z, ev, its, ok = _energy_newton(knee, fn, z, budget, block, reuse)
+        if ok or its >= budget:
+            return z, ev, its
+    z, ev, k = _newton(knee, fn, z, budget - its, reuse, block)
+    return z, ev, its + k
 
 
 def solve_secondary(knee: FdkKnee, fn, z, budget, reuse=True):
@@ -102,16 +201,16 @@ def solve_secondary(knee: FdkKnee, fn, z, budget, reuse=True):
     that slows the tibiofemoral steps; the block sweep keeps the two apart, the final joint
     solve handles the strong coupling of loaded frames (the tendon on the tibia)."""
     if not knee.patella_free:
-        return _newton(knee, fn, z, budget, reuse)
+        return _held_solve(knee, fn, z, budget, reuse)
     its = 0
     ev = None
     for _ in range(knee.settings.block_sweeps):
         for block in ("pf", "tf"):
-            z, ev, k = _newton(knee, fn, z, budget - its, reuse, block)
+            z, ev, k = _held_solve(knee, fn, z, budget - its, reuse, block)
             its += k
         if np.all(np.abs(ev.residual) <= knee.tol) or its >= budget:
             return z, ev, its
-    z, ev, k = _newton(knee, fn, z, budget - its, reuse)
+    z, ev, k = _held_solve(knee, fn, z, budget - its, reuse)
     return z, ev, its + k
 
 
@@ -177,7 +276,8 @@ def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
         return replace(knee.evaluate(*args, p, so.force_N), recruitment=so)
 
     saved = dict(knee.jacobian)
-    new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False)
+    new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False,
+                               quasi_newton=False)
     knee.jacobian = saved
     ok = bool(np.all(np.abs(new_ev.residual) <= knee.tol) and new_ev.recruitment.success)
     if ok or new_ev.badness(knee.tol) < ev.badness(knee.tol):
