@@ -51,9 +51,12 @@ def patellofemoral_contact():
 def run(implant, trial, settings, free_patella=False):
     contact = InsertContact(implant, ContactSettings())
     pf = patellofemoral_contact() if free_patella else None
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     res = fdk_trial(trial, implant, contact, settings, patellofemoral=pf)
-    return res, time.perf_counter() - t
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    print(f"  ({trial.name}: wall {wall:.1f} s, process CPU {cpu:.1f} s; the CPU time is the "
+          f"steadier measure on a shared machine)")
+    return res, wall
 
 
 def summary(res, bw):
