@@ -226,6 +226,10 @@ class FdkKnee:
             base, c0, jac = self._linear
             if not np.array_equal(pose, base):
                 return LinearisedContact(c0, c0.generalised_force + jac @ (pose - base))
+        if self.differentiable and self.settings.secant_jacobian:
+            # the secant Jacobian of an accepted point needs the stiffness there: evaluating
+            # it with every state costs about as much as the contact alone
+            return self._with_jacobian(pose)[0]
         key = pose.tobytes()
         if self._last_contact is not None and self._last_contact[0] == key:
             return self._last_contact[1]
@@ -252,12 +256,16 @@ class FdkKnee:
     def contact_jacobian(self, pose):
         """The tibiofemoral contact at ``pose`` and its analytic ``dQ/dpose`` (6, 6) (a
         :class:`DifferentiableContact`), memoised on the pose."""
+        t0 = time.perf_counter()
+        out = self._with_jacobian(pose)
+        self.timer.add("contact", t0)
+        return out
+
+    def _with_jacobian(self, pose):
         base = np.ascontiguousarray(pose, dtype=float)
         key = base.tobytes()
         if self._contact_jac is None or self._contact_jac[0] != key:
-            t0 = time.perf_counter()
             c, jac = self.contact.with_jacobian(base)
-            self.timer.add("contact", t0)
             self._contact_jac = (key, c, np.asarray(jac, dtype=float))
             self._last_contact = (key, c)
         return self._contact_jac[1], self._contact_jac[2]
