@@ -44,10 +44,12 @@ scheme around the existing static optimisation.
 1. recruitment: moment arms ``R`` at the current knee pose; static optimisation
    (:class:`cosim.msk.optimisation.StaticOptimisation`) of the actuated DOFs against
    ``tau_act = RNEA(ground reaction + ligaments) - S Q_c`` (the contact's flexion moment);
-2. with the muscle tensions held, Levenberg-Marquardt (:mod:`cosim.core.least_squares`, the
-   helper the contact pose solver uses too) on ``r(s) = 0`` with a forward-difference
-   Jacobian (5 extra residuals) at every accepted iterate (the first step of a pass reuses
-   the previous pass's or frame's);
+2. with the muscle tensions held, Newton on ``r(s) = 0`` globalised by the potential energy
+   (``r = dU/ds``: every load is conservative at held tensions), whose Jacobian is the
+   contact's analytic stiffness plus a Broyden secant of the rest, carried from pass to pass
+   and frame to frame and differenced only when a step finds no energy descent; then, if it
+   has not converged, Levenberg-Marquardt (:mod:`cosim.core.least_squares`, the helper the
+   contact pose solver uses too) from there;
 3. repeat 1-2 until ``r`` evaluated with the *new* recruitment at the new pose meets the
    tolerance (default 1 N and 0.05 N m per DOF). Then both the secondary DOFs and the
    actuated primary DOFs are in equilibrium at the reported pose;
@@ -78,7 +80,7 @@ contact and regularising forces::
 with the patellofemoral contact wrench applied in the RNEA on the patella and, opposite, on the
 femur; the tendon tension is the constraint's multiplier, ``T = tau_pf[:3] . u``. The
 recruitment's knee-flexion row is the reduced one at fixed ``xi``. The secondary solve is one
-block Gauss-Seidel sweep (patella, then tibiofemoral) followed by the joint LM; a constant
+block Gauss-Seidel sweep (patella, then tibiofemoral) followed by the joint solve; a constant
 quadriceps tone (``FdkSettings.quadriceps_tone_N``) keeps the idle patella in the groove.
 
 References: Andersen MS et al. (2017) Introduction to force-dependent kinematics. J Biomech Eng
