@@ -150,8 +150,10 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True):
         h = jac * cap * cap[:, None]
         h = 0.5 * (h + h.T)
         g = cap * r
+        if not (np.all(np.isfinite(h)) and np.all(np.isfinite(g))):
+            break  # a non-finite state: leave it to the LM
         mu, scale = 0.0, max(float(np.abs(np.diag(h)).max()), 1e-300)
-        while True:
+        for _ in range(64):  # mu up to 4^62 1e-10 scale, beyond any negative eigenvalue
             try:
                 np.linalg.cholesky(h + mu * np.eye(len(g)))
                 break
