@@ -36,7 +36,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cosim.contact.law import foundation_pressure
+from cosim.contact.kernel import (
+    ElasticLayer,
+    NodeClusters,
+    cross,
+    layer_contact,
+    node_clusters,
+    nodes_within,
+)
 from cosim.contact.settings import ContactSettings
 from cosim.core.arrays import freeze_arrays
 from cosim.core.errors import InputError, MeshError
@@ -129,76 +136,14 @@ def dof_axes(pose: ArrayLike) -> tuple[Array, Array]:
     return omega, d_omega
 
 
-@dataclass(frozen=True, eq=False)
-class NodeClusters:
-    """Articular nodes grouped in columns of a regular x-z grid, for exact culling.
-
-    centres : (c, 3) cluster centres [m]; radius : (c,) largest distance of a member node from
-    its centre [m]; order : (k,) node indices sorted by cluster; start : (c + 1,) offsets of each
-    cluster in ``order``. Built from one :class:`~cosim.implant.Insert`'s node positions.
-    """
-
-    centres: Array
-    radius: Array
-    order: NDArray[np.int64]
-    start: NDArray[np.int64]
-
-    def __post_init__(self):
-        freeze_arrays(self)
-
-    def members(self, clusters: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Sorted node indices of the given clusters."""
-        if len(clusters) == 0:
-            return np.zeros(0, dtype=np.int64)
-        lo, hi = self.start[clusters], self.start[clusters + 1]
-        counts = hi - lo
-        offsets = np.repeat(lo - np.r_[0, np.cumsum(counts)[:-1]], counts)
-        return np.sort(self.order[np.arange(counts.sum()) + offsets])
-
-
-def node_clusters(positions: NDArray[np.float64], cell_size: float = 4e-3) -> NodeClusters:
-    """Group (k, 3) node positions into x-z grid cells of ``cell_size`` [m].
-
-    Culling uses that a signed distance is 1-Lipschitz: if ``d(centre) > radius`` no member
-    node can be inside the femur, so none of them is evaluated.
-    """
-    cell = np.floor(positions[:, [0, 2]] / cell_size).astype(np.int64)
-    _, label = np.unique(cell, axis=0, return_inverse=True)
-    label = label.ravel()
-    order = np.argsort(label, kind="stable")
-    counts = np.bincount(label)
-    start = np.r_[0, np.cumsum(counts)]
-    centres = np.stack([np.bincount(label, positions[:, i]) / counts for i in range(3)], axis=1)
-    dist = np.linalg.norm(positions - centres[label], axis=1)
-    radius = np.zeros(len(counts))
-    np.maximum.at(radius, label, dist)
-    return NodeClusters(centres, radius, order, start)
-
-
 def near_nodes(implant: Implant, pose: ArrayLike, distance_m: float,
                clusters: NodeClusters | None = None) -> NDArray[np.int64]:
     """Sorted indices of the articular nodes whose signed distance to the femur at ``pose`` is
-    below ``distance_m`` [m]. A node outside this set stays out of contact for every pose that
-    moves no femoral point by more than ``distance_m`` (the distance is 1-Lipschitz)."""
-    insert = implant.insert
+    below ``distance_m`` [m] (:func:`cosim.contact.kernel.nodes_within`). A node outside this
+    set stays out of contact for every pose that moves no femoral point by more than
+    ``distance_m``."""
     m = pose_matrix(np.asarray(pose, dtype=float))
-    rot, t = m[:3, :3], m[:3, 3]
-    idx = _candidates(implant.femoral, m, insert.node_positions, distance_m)
-    if clusters is not None and len(idx):
-        dc, _ = implant.femoral.signed_distance((clusters.centres - t) @ rot)
-        near = np.flatnonzero(np.asarray(dc, dtype=float) - clusters.radius < distance_m)
-        idx = np.intersect1d(idx, clusters.members(near), assume_unique=True)
-    if len(idx) == 0:
-        return idx
-    d, _ = implant.femoral.signed_distance((insert.node_positions[idx] - t) @ rot)
-    return idx[np.asarray(d, dtype=float) < distance_m]
-
-
-def _cross(a: Array, b: Array) -> Array:
-    """Row-wise cross product of (n, 3) arrays (``np.cross`` without its per-call overhead)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    return nodes_within(implant.femoral, implant.insert.node_positions, distance_m, m, clusters)
 
 
 def _checked_thickness(insert) -> Array:
@@ -207,17 +152,6 @@ def _checked_thickness(insert) -> Array:
         bad = int(np.flatnonzero(~(np.isfinite(h) & (h > 0)))[0])
         raise MeshError(f"articular node {bad} has no positive finite thickness", insert.name)
     return h
-
-
-def _candidates(femoral, m: Array, positions: Array, margin: float) -> NDArray[np.int64]:
-    """Indices of the nodes inside the femoral bounding box, moved into the insert frame."""
-    lo, hi = np.asarray(femoral.bounds, dtype=float)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
-    c = corners @ m[:3, :3].T + m[:3, 3]
-    box_lo, box_hi = c.min(axis=0) - margin, c.max(axis=0) + margin
-    inside = np.all((positions >= box_lo) & (positions <= box_hi), axis=1)
-    return np.flatnonzero(inside)
 
 
 def contact_state(implant: Implant, pose: ArrayLike, settings: ContactSettings,
@@ -238,106 +172,34 @@ def contact_state(implant: Implant, pose: ArrayLike, settings: ContactSettings,
     if q.shape != (6,) or not np.all(np.isfinite(q)):
         raise InputError(f"pose must be 6 finite values, got {q!r}", "evaluate_contact.pose")
     insert = implant.insert
-    positions, normals, areas = insert.node_positions, insert.node_normals, insert.node_areas
-    thickness = _checked_thickness(insert)
-    k = len(positions)
+    layer = ElasticLayer(insert.node_positions, insert.node_normals, insert.node_areas,
+                         _checked_thickness(insert))
     m = pose_matrix(q)
-    rot, t = m[:3, :3], m[:3, 3]
+    t = m[:3, 3]
     point = t if moment_point is None else np.asarray(moment_point, dtype=float)
-
-    pressure = np.zeros(k)
-    penetration = np.zeros(k)
-    min_gap = np.inf
-    if nodes is not None:  # the caller's set already excludes every node that cannot touch
-        idx = np.asarray(nodes, dtype=np.int64)
-    else:
-        idx = _candidates(implant.femoral, m, positions, settings.bbox_margin_m)
-    if nodes is None and clusters is not None and len(idx):
-        dc, _ = implant.femoral.signed_distance((clusters.centres - t) @ rot)
-        lower = np.asarray(dc, dtype=float) - clusters.radius  # lower bound of member distances
-        near = np.flatnonzero(lower <= 1e-6)
-        if len(near) == 0:
-            min_gap = float(max(lower.min(), 0.0))
-        idx = np.intersect1d(idx, clusters.members(near), assume_unique=True)
-    active = idx[:0]
-    p_a = dp_a = np.zeros(0)
-    nf_a = np.zeros((0, 3))
-    cos_a = np.zeros(0)
-    if len(idx):
-        x = positions[idx]
-        d, nf = implant.femoral.signed_distance((x - t) @ rot)
-        nf = np.asarray(nf, dtype=float) @ rot.T
-        cos_raw = -np.einsum("ij,ij->i", nf, normals[idx])
-        facing = cos_raw > 0
-        cos = np.maximum(cos_raw, settings.min_normal_cosine)
-        delta = np.where(facing, -np.asarray(d, dtype=float) / cos, -np.inf)
-        hit = delta > 0
-        if hit.any():
-            active = idx[hit]
-            p_a, dp_a = foundation_pressure(delta[hit], thickness[active],
-                                            settings.aggregate_modulus_Pa, settings.law,
-                                            settings.log_strain_limit)
-            pressure[active] = p_a
-            penetration[active] = delta[hit]
-            nf_a, cos_a = nf[hit], cos[hit]
-            min_gap = 0.0
-        elif facing.any():
-            min_gap = min(min_gap, float(np.min(-delta[facing])))
-
-    # node force directions: insert normal, minus friction along the femur's slip
-    direction = normals[active]
-    friction_dir = np.zeros_like(direction)
-    if slip is not None and settings.friction_coefficient > 0 and len(active):
-        s = np.asarray(slip, dtype=float)[active]
-        length = np.linalg.norm(s, axis=1)
-        moving = length > 1e-15
-        friction_dir[moving] = s[moving] / length[moving, None]
-        direction = direction - settings.friction_coefficient * friction_dir
-    pa = p_a * areas[active]
-    f = pa[:, None] * direction
-    r = positions[active] - t
-    force = f.sum(axis=0)
-    moment_t = _cross(r, f).sum(axis=0)
-    friction = -(settings.friction_coefficient * pa[:, None] * friction_dir).sum(axis=0)
     omega, d_omega = dof_axes(q)
-    gen = np.concatenate([omega @ moment_t, force])
-
-    comp = insert.compartment[active]
-    comp_force = np.zeros((2, 3))
-    cop = np.full((2, 3), np.nan)
-    for c in (MEDIAL, LATERAL):  # two compartments, vectorised over nodes
-        sel = comp == c
-        if sel.any():
-            comp_force[c] = f[sel].sum(axis=0)
-            w = pa[sel]
-            if w.sum() > 0:
-                cop[c] = w @ positions[active][sel] / w.sum()
-    area = float(areas[active].sum())
+    state = layer_contact(implant.femoral, layer, settings, t, w_M_s=m, nodes=nodes,
+                          clusters=clusters, slip=slip, groups=insert.compartment, n_groups=2,
+                          rotation_axes=omega, jacobian=jacobian)
+    force, moment_t = state.force_N, state.moment_Nm
+    comp_force = state.group_force_N
     result = ContactResult(
-        pose=q, pressure_Pa=pressure, penetration_m=penetration, contact_area_m2=area,
-        peak_pressure_Pa=float(p_a.max()) if len(p_a) else 0.0,
-        mean_pressure_Pa=float(pa.sum() / area) if area > 0 else 0.0,
-        force_N=force, moment_Nm=moment_t + _cross(t - point, force), moment_point_m=point,
-        friction_force_N=friction, compartment_force_N=comp_force,
+        pose=q, pressure_Pa=state.pressure_Pa, penetration_m=state.penetration_m,
+        contact_area_m2=state.contact_area_m2, peak_pressure_Pa=state.peak_pressure_Pa,
+        mean_pressure_Pa=state.mean_pressure_Pa, force_N=force,
+        moment_Nm=moment_t + cross(t - point, force), moment_point_m=point,
+        friction_force_N=state.friction_force_N, compartment_force_N=comp_force,
         force_medial_N=float(comp_force[MEDIAL, 1]), force_lateral_N=float(comp_force[LATERAL, 1]),
-        force_total_N=float(force[1]), centre_of_pressure_m=cop, generalised_force=gen,
-        n_candidates=int(len(idx)), n_active=int(len(active)), min_gap_m=min_gap,
+        force_total_N=float(force[1]), centre_of_pressure_m=state.centre_of_pressure_m,
+        generalised_force=np.concatenate([omega @ moment_t, force]),
+        n_candidates=state.n_candidates, n_active=int(len(state.active)),
+        min_gap_m=state.min_gap_m,
     )
     if not jacobian:
         return result, None
-
-    # ∂δ_i/∂q_j = (n_f · v_ij) / c with v_ij the velocity of the femoral point at x_i:
-    # ω_j × r_i for rotations, e_j for translations.
-    s_rot = _cross(r, nf_a) @ omega.T / cos_a[:, None]  # (a, 3): ω_j·(r × n_f) / c
-    s_tr = nf_a / cos_a[:, None]  # (a, 3)
-    s = np.concatenate([s_rot, s_tr], axis=1)  # (a, 6) ∂δ/∂q
-    w = (dp_a * areas[active])[:, None] * s  # (a, 6) ∂(p A)/∂q
-    d_force = w.T @ direction  # (6, 3): row j = ∂F/∂q_j
-    d_moment = w.T @ _cross(r, direction)  # (6, 3): ∂M_t/∂q_j from the node forces
-    d_moment[3:] -= _cross(np.eye(3), np.broadcast_to(force, (3, 3)))  # ∂r/∂t = -I: -e_j × F
-    jac = np.zeros((6, 6))
-    jac[3:, :] = d_force.T
-    jac[:3, :] = omega @ d_moment.T
+    # rows: the rotations' generalised forces ω_j · M_t (with ∂ω_j/∂q), then the force
+    jac = state.jacobian.copy()
+    jac[:3, :] = omega @ state.jacobian[:3, :]
     jac[:3, :3] += np.einsum("jmk,k->jm", d_omega, moment_t)
     return result, jac
 

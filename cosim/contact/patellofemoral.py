@@ -29,8 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cosim.contact.evaluate import _cross
-from cosim.contact.law import foundation_pressure
+from cosim.contact.kernel import ElasticLayer, layer_contact
 from cosim.contact.settings import ContactSettings
 from cosim.core.arrays import freeze_arrays
 from cosim.core.errors import InputError
@@ -82,11 +81,6 @@ class PatellofemoralResult:
         return self.n_active > 0
 
 
-def _candidates(bounds: Array, y: Array, margin: float) -> NDArray[np.int64]:
-    lo, hi = np.asarray(bounds, dtype=float)
-    return np.flatnonzero(np.all((y >= lo - margin) & (y <= hi + margin), axis=1))
-
-
 def evaluate_patellofemoral(button: PatellarButton, trochlea, femur_M_patella: ArrayLike,
                             settings: ContactSettings | None = None) -> PatellofemoralResult:
     """Elastic-foundation contact of ``button`` on ``trochlea`` at one patella pose.
@@ -109,38 +103,12 @@ def evaluate_patellofemoral(button: PatellarButton, trochlea, femur_M_patella: A
         raise InputError(f"must be a finite (4, 4) transform, got shape {m.shape}",
                          "evaluate_patellofemoral.femur_M_patella")
     rot, t = m[:3, :3], m[:3, 3]
-    k = button.n_nodes
-    y = button.node_positions @ rot.T + t
-    idx = _candidates(trochlea.bounds, y, s.bbox_margin_m)
-    pressure, penetration = np.zeros(k), np.zeros(k)
-    force, moment = np.zeros(3), np.zeros(3)
-    cop = np.full(3, np.nan)
-    area = peak = mean = 0.0
-    n_active, min_gap = 0, np.inf
-    if len(idx):
-        n = button.node_normals[idx] @ rot.T
-        d, nf = trochlea.signed_distance(y[idx])
-        cos_raw = -np.einsum("ij,ij->i", np.asarray(nf, dtype=float), n)
-        facing = cos_raw > 0
-        delta = np.where(facing, -np.asarray(d, dtype=float)
-                         / np.maximum(cos_raw, s.min_normal_cosine), -np.inf)
-        hit = delta > 0
-        if hit.any():
-            act = idx[hit]
-            p, _ = foundation_pressure(delta[hit], button.thickness[act], s.aggregate_modulus_Pa,
-                                       s.law, s.log_strain_limit)
-            pressure[act], penetration[act] = p, delta[hit]
-            pa = p * button.node_areas[act]
-            f = -pa[:, None] * n[hit]
-            force = f.sum(axis=0)
-            moment = _cross(y[act] - t, f).sum(axis=0)
-            area = float(button.node_areas[act].sum())
-            peak = float(p.max())
-            mean = float(pa.sum() / area)
-            if pa.sum() > 0:
-                cop = pa @ y[act] / pa.sum()
-            n_active, min_gap = len(act), 0.0
-        elif facing.any():
-            min_gap = float(np.min(-delta[facing]))
-    return PatellofemoralResult(m, pressure, penetration, area, peak, mean, force, moment,
-                                float(np.linalg.norm(force)), cop, n_active, min_gap)
+    layer = ElasticLayer(button.node_positions @ rot.T + t, button.node_normals @ rot.T,
+                         button.node_areas, button.thickness)
+    state = layer_contact(trochlea, layer, s, t)
+    # the kernel gives the layer's push on the trochlea; the patella gets the opposite
+    return PatellofemoralResult(
+        m, state.pressure_Pa, state.penetration_m, state.contact_area_m2,
+        state.peak_pressure_Pa, state.mean_pressure_Pa, -state.force_N, -state.moment_Nm,
+        float(np.linalg.norm(state.force_N)), state.centre_of_pressure_m[0],
+        int(len(state.active)), state.min_gap_m)
