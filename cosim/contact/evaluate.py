@@ -1,26 +1,17 @@
 """Elastic-foundation contact between the rigid femoral component and the insert, at one pose.
 
-The femur is rigid; the insert is a bed of independent springs (the elastic foundation, see
-:mod:`cosim.contact.law`) at its articular nodes. For a pose ``insert_M_femur = (R, t)``:
-
-1. candidate nodes are those inside the femoral bounding box, moved into the insert frame and
-   grown by ``ContactSettings.bbox_margin_m``; optionally, whole x-z clusters of nodes are culled
-   with the exact Lipschitz bound ``d(centre) > radius`` (:func:`node_clusters`), or the caller
-   gives the nodes that can touch (:func:`near_nodes`, used by the pose solver);
-2. each candidate node ``x`` is taken into the femoral frame, ``y = Rᵀ(x - t)``, where the
-   femoral surface gives its signed distance ``d`` (< 0: the node is inside the femur) and
-   outward normal ``n_f`` (rotated back to the insert frame);
-3. the penetration along the insert normal ``n`` is the first-order (tangent-plane) value
-   ``δ = -d / c`` with ``c = -n_f·n`` (clipped below at ``min_normal_cosine``; nodes that face
-   away from the femur, c <= 0, are out of contact);
-4. the pressure ``p(δ, h)`` follows the chosen law with the node's local thickness ``h``;
-5. node ``i`` pushes the femur with ``f_i = p_i A_i (n_i - μ ŝ_i)``, ``A_i`` its tributary area,
-   ``ŝ_i`` the unit slip of the femur over the node (friction only when slip is given).
+The femur is rigid; the insert's articular nodes are the elastic layer of the contact kernel
+(:mod:`cosim.contact.kernel`: candidates, culling, penetration along the insert normal, pressure
+law, node forces, wrench and Jacobian). Here the working frame is the insert frame, the femoral
+surface sits at the pose ``insert_M_femur = (R, t)``, node ``i`` pushes the femur with
+``f_i = p_i A_i (n_i - μ ŝ_i)`` and the moment is taken about the femoral origin ``t``; the
+nodes are grouped by compartment (medial, lateral).
 
 The generalised force conjugate to each pose DOF of :mod:`cosim.core.frames` is the virtual
 work of the node forces: ``Q = Σ f_i`` for the translations and ``Q_j = ω_j · Σ (x_i - t) × f_i``
 for the rotations, with ``ω_j`` the insert-frame axis of DOF ``j``
-(flexion ``Ry Rx(-β) e_z``, adduction ``-Ry e_x``, internal ``e_y``).
+(flexion ``Ry Rx(-β) e_z``, adduction ``-Ry e_x``, internal ``e_y``); its Jacobian is the
+kernel's for these axes plus the change of the axes themselves (``∂ω_j/∂q · M``).
 
 Everything that depends on the insert only (node positions, normals, areas, thickness,
 compartment labels) is read from the :class:`~cosim.implant.Insert`'s own caches, so a worn insert

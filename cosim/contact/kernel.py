@@ -124,6 +124,11 @@ def node_clusters(positions: Array, cell_size: float = 4e-3) -> NodeClusters:
     return NodeClusters(centres, radius, order, start)
 
 
+def _placed(points: Array, w_M_l: Array | None) -> Array:
+    """Layer-frame points (n, 3) in W: ``R x + t``."""
+    return points if w_M_l is None else points @ w_M_l[:3, :3].T + w_M_l[:3, 3]
+
+
 def _to_surface(points: Array, w_M_s: Array | None) -> Array:
     """W points (n, 3) in the surface frame: ``Rᵀ(x - t)``."""
     return points if w_M_s is None else (points - w_M_s[:3, 3]) @ w_M_s[:3, :3]
@@ -143,9 +148,10 @@ def box_candidates(bounds: Array, positions: Array, margin_m: float,
     return np.flatnonzero(np.all((positions >= box_lo) & (positions <= box_hi), axis=1))
 
 
-def _cluster_bounds(surface, clusters: NodeClusters, w_M_s: Array | None) -> Array:
+def _cluster_bounds(surface, clusters: NodeClusters, w_M_s: Array | None,
+                    w_M_l: Array | None = None) -> Array:
     """(c,) lower bound of the signed distance of every cluster's member nodes [m]."""
-    dc, _ = surface.signed_distance(_to_surface(clusters.centres, w_M_s))
+    dc, _ = surface.signed_distance(_to_surface(_placed(clusters.centres, w_M_l), w_M_s))
     return np.asarray(dc, dtype=float) - clusters.radius
 
 
@@ -202,12 +208,15 @@ class LayerContact:
     min_gap_m: float
     jacobian: Array | None
 
-    def __post_init__(self):
-        freeze_arrays(self)
+    def __post_init__(self):  # the arrays are the kernel's own: sealed in place, not copied
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
 
 
 def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origin_m: Array, *,
-                  w_M_s: Array | None = None, nodes: Indices | None = None,
+                  w_M_s: Array | None = None, w_M_l: Array | None = None,
+                  nodes: Indices | None = None,
                   clusters: NodeClusters | None = None, slip: Array | None = None,
                   groups: NDArray[np.integer] | None = None, n_groups: int = 1,
                   rotation_axes: Array | None = None, jacobian: bool = False) -> LayerContact:
@@ -216,10 +225,11 @@ def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origi
     Parameters
     ----------
     surface : ``FemoralSurface``-like rigid surface, in its own frame.
-    layer : :class:`ElasticLayer` in W.
+    layer : :class:`ElasticLayer`, in its own frame L.
     settings : law, modulus, friction coefficient, bounding-box margin, normal-cosine clip.
     origin_m : (3,) point ``o`` of W the moment is taken about (and the rotations act about).
     w_M_s : (4, 4) the surface frame in W (None: the surface is given in W).
+    w_M_l : (4, 4) the layer frame in W (None: the layer is given in W).
     nodes : sorted node indices that can touch (e.g. :func:`nodes_within`); the caller
         guarantees that no other node is in contact. Without it: the bounding-box candidates,
         culled with ``clusters`` (built on ``layer.positions``) when given.
@@ -229,7 +239,7 @@ def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origi
         e_z), for the Jacobian.
     jacobian : also return ``∂(M, F)/∂(θ, u)``.
     """
-    positions, normals = layer.positions, layer.normals
+    positions = _placed(layer.positions, w_M_l)
     k = len(positions)
     pressure, penetration = np.zeros(k), np.zeros(k)
     min_gap = np.inf
@@ -238,20 +248,21 @@ def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origi
     else:
         idx = box_candidates(surface.bounds, positions, settings.bbox_margin_m, w_M_s)
         if clusters is not None and len(idx):
-            lower = _cluster_bounds(surface, clusters, w_M_s)
+            lower = _cluster_bounds(surface, clusters, w_M_s, w_M_l)
             near = np.flatnonzero(lower <= _CLUSTER_TOLERANCE_M)
             if len(near) == 0:
                 min_gap = float(max(lower.min(), 0.0))
             idx = np.intersect1d(idx, clusters.members(near), assume_unique=True)
     active = idx[:0]
     p_a = dp_a = cos_a = np.zeros(0)
-    nf_a = np.zeros((0, 3))
+    nf_a = n_a = np.zeros((0, 3))
     if len(idx):
         d, nf = surface.signed_distance(_to_surface(positions[idx], w_M_s))
         nf = np.asarray(nf, dtype=float)
         if w_M_s is not None:
             nf = nf @ w_M_s[:3, :3].T
-        cos_raw = -np.einsum("ij,ij->i", nf, normals[idx])
+        n = layer.normals[idx] if w_M_l is None else layer.normals[idx] @ w_M_l[:3, :3].T
+        cos_raw = -np.einsum("ij,ij->i", nf, n)
         facing = cos_raw > 0
         cos = np.maximum(cos_raw, settings.min_normal_cosine)
         delta = np.where(facing, -np.asarray(d, dtype=float) / cos, -np.inf)
@@ -263,35 +274,35 @@ def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origi
                                             settings.log_strain_limit)
             pressure[active] = p_a
             penetration[active] = delta[hit]
-            nf_a, cos_a = nf[hit], cos[hit]
+            nf_a, cos_a, n_a = nf[hit], cos[hit], n[hit]
             min_gap = 0.0
         elif facing.any():
             min_gap = min(min_gap, float(np.min(-delta[facing])))
 
     mu = settings.friction_coefficient
-    direction = normals[active]
-    friction_dir = np.zeros_like(direction)
+    direction = n_a
+    areas_a = layer.areas[active]
+    pa = p_a * areas_a
+    friction = np.zeros(3)
     if slip is not None and mu > 0 and len(active):
         s = np.asarray(slip, dtype=float)[active]
         length = np.linalg.norm(s, axis=1)
         moving = length > 1e-15
+        friction_dir = np.zeros_like(direction)
         friction_dir[moving] = s[moving] / length[moving, None]
         direction = direction - mu * friction_dir
-    areas_a = layer.areas[active]
-    pa = p_a * areas_a
+        friction = -(mu * pa[:, None] * friction_dir).sum(axis=0)
     f = pa[:, None] * direction
     x_a = positions[active]
     r = x_a - origin_m
     force = f.sum(axis=0)
     moment = cross(r, f).sum(axis=0)
-    friction = -(mu * pa[:, None] * friction_dir).sum(axis=0)
 
-    label = np.zeros(len(active), dtype=np.int64) if groups is None else groups[active]
     group_force = np.zeros((n_groups, 3))
     cop = np.full((n_groups, 3), np.nan)
     for c in range(n_groups):  # a few groups, vectorised over nodes
-        sel = label == c
-        if sel.any():
+        sel = slice(None) if groups is None else groups[active] == c
+        if groups is None or sel.any():
             group_force[c] = f[sel].sum(axis=0)
             w = pa[sel]
             if w.sum() > 0:

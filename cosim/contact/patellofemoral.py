@@ -1,23 +1,16 @@
 """Elastic-foundation contact of the polyethylene patellar button on the trochlear surface.
 
-The button (:class:`~cosim.implant.PatellarButton`, patella frame) is the elastic layer; the
-trochlear surface is rigid and fixed to the femoral component: any object with the
-``FemoralSurface`` contract (``bounds``, ``signed_distance(points) -> (d, n)`` in the femoral
-frame, d > 0 outside the femoral solid), e.g. the analytic :class:`~cosim.implant.TrochlearGroove`
-or the STL femur itself (:class:`~cosim.implant.MeshFemur`). For the patella pose
-``femur_M_patella = (R, t)`` (the patella frame in the femoral-component frame):
-
-1. each button node ``x`` (patella frame) goes to the femoral frame, ``y = R x + t``, with its
-   outward normal ``n = R n_b``; nodes outside the trochlea's bounding box (grown by
-   ``ContactSettings.bbox_margin_m``) are skipped;
-2. the trochlea gives ``d`` and its outward normal ``n_f``; the penetration along the button
-   normal is ``delta = -d / c``, ``c = max(-n_f . n, min_normal_cosine)`` (nodes with
-   ``-n_f . n <= 0`` face away and are out of contact): exact for a flat trochlea, first order
-   otherwise (as :func:`cosim.contact.evaluate.evaluate_contact`);
-3. the pressure follows the foundation law of :mod:`cosim.contact.law`,
-   ``p = K delta / h`` (LINEAR) or ``-K ln(1 - delta / h)`` (LOG), ``K`` the aggregate modulus of
-   ``ContactSettings`` and ``h`` the node's layer thickness (Bei & Fregly 2004, seed 001 eq. 1);
-4. the femur pushes node ``i`` with ``f_i = -p_i A_i n_i`` (frictionless).
+The button (:class:`~cosim.implant.PatellarButton`, patella frame) is the elastic layer of the
+contact kernel (:mod:`cosim.contact.kernel`); the trochlear surface is rigid and fixed to the
+femoral component: any object with the ``FemoralSurface`` contract (``bounds``,
+``signed_distance(points) -> (d, n)`` in the femoral frame, d > 0 outside the femoral solid),
+e.g. the analytic :class:`~cosim.implant.TrochlearGroove` or the STL femur itself
+(:class:`~cosim.implant.MeshFemur`). The working frame is the femoral-component frame, the
+button sits at the patella pose ``femur_M_patella = (R, t)``; the penetration is taken along
+the button normal and the pressure follows the foundation law of :mod:`cosim.contact.law`
+(``K`` the aggregate modulus of ``ContactSettings``, ``h`` the button's layer thickness; Bei &
+Fregly 2004, seed 001 eq. 1). The contact is frictionless: the femur pushes node ``i`` with
+``f_i = -p_i A_i n_i``.
 
 Outputs are the resultant ``F = sum f_i`` on the patella and its moment ``M = sum (y_i - t) x f_i``
 about the patella frame origin (the inferior pole, the patellar-tendon origin), both in the
@@ -102,10 +95,9 @@ def evaluate_patellofemoral(button: PatellarButton, trochlea, femur_M_patella: A
     if m.shape != (4, 4) or not np.all(np.isfinite(m)):
         raise InputError(f"must be a finite (4, 4) transform, got shape {m.shape}",
                          "evaluate_patellofemoral.femur_M_patella")
-    rot, t = m[:3, :3], m[:3, 3]
-    layer = ElasticLayer(button.node_positions @ rot.T + t, button.node_normals @ rot.T,
-                         button.node_areas, button.thickness)
-    state = layer_contact(trochlea, layer, s, t)
+    layer = ElasticLayer(button.node_positions, button.node_normals, button.node_areas,
+                         button.thickness)
+    state = layer_contact(trochlea, layer, s, m[:3, 3], w_M_l=m)
     # the kernel gives the layer's push on the trochlea; the patella gets the opposite
     return PatellofemoralResult(
         m, state.pressure_Pa, state.penetration_m, state.contact_area_m2,
