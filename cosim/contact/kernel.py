@@ -300,13 +300,20 @@ def layer_contact(surface, layer: ElasticLayer, settings: ContactSettings, origi
 
     group_force = np.zeros((n_groups, 3))
     cop = np.full((n_groups, 3), np.nan)
-    for c in range(n_groups):  # a few groups, vectorised over nodes
-        sel = slice(None) if groups is None else groups[active] == c
-        if groups is None or sel.any():
-            group_force[c] = f[sel].sum(axis=0)
-            w = pa[sel]
-            if w.sum() > 0:
-                cop[c] = w @ x_a[sel] / w.sum()
+    if groups is None:  # one group: the whole contact
+        group_force[0] = force
+        total = pa.sum()
+        if total > 0:
+            cop[0] = pa @ x_a / total
+    else:
+        label = groups[active]
+        for c in range(n_groups):  # a few groups, vectorised over nodes
+            sel = label == c
+            if sel.any():
+                group_force[c] = f[sel].sum(axis=0)
+                w = pa[sel]
+                if w.sum() > 0:
+                    cop[c] = w @ x_a[sel] / w.sum()
     area = float(areas_a.sum())
 
     jac = None
