@@ -144,8 +144,8 @@ def box_candidates(bounds: Array, positions: Array, margin_m: float,
                             for z in (lo[2], hi[2])])
         c = corners @ w_M_s[:3, :3].T + w_M_s[:3, 3]
         lo, hi = c.min(axis=0), c.max(axis=0)
-    box_lo, box_hi = lo - margin_m, hi + margin_m
-    return np.flatnonzero(np.all((positions >= box_lo) & (positions <= box_hi), axis=1))
+    inside = (positions >= lo - margin_m) & (positions <= hi + margin_m)
+    return np.flatnonzero(inside[:, 0] & inside[:, 1] & inside[:, 2])  # 2 x np.all(axis=1)
 
 
 def _cluster_bounds(surface, clusters: NodeClusters, w_M_s: Array | None,
