@@ -32,9 +32,10 @@ the velocity of the surface point at ``x_i`` is ``v_ij = ω_j × (x_i - o)`` or 
 are held fixed (their change is of second order for smooth surfaces).
 
 Potential pitfalls: nodes where the surface is steep relative to the layer
-(c < ``min_normal_cosine``) carry a clipped penetration; the cluster culling is exact only for
-a true (1-Lipschitz) signed distance, which a distance bound beyond the band of
-:class:`~cosim.implant.distance_grid.DistanceGrid` still is from below.
+(c < ``min_normal_cosine``) carry a clipped penetration; the cluster culling and
+:func:`nodes_within` are exact only for a 1-Lipschitz signed distance, or a lower bound of it
+outside the surface (what :class:`~cosim.implant.distance_grid.DistanceGrid` returns beyond its
+band); a ``signed_distance`` with |∇d| > 1 would cull nodes in contact.
 """
 
 from dataclasses import dataclass
