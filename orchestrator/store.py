@@ -24,8 +24,29 @@ from numpy.typing import NDArray
 from cosim import __version__
 from cosim.core.errors import InputError
 from cosim.core.stage_data import ContactHistory, Damage, KneeCycle, KneeLoading
-from cosim.core.tolerances import tol
 from cosim.implant.insert import Insert
+from cosim.wear.metrics import epoch_summary
+from orchestrator.layout import (
+    ARMS,
+    CONTACT,
+    CONTACT_CYCLE,
+    EPOCHS,
+    INSERT,
+    LOADING,
+    META,
+    MSK,
+    RESULTS_FILE,
+    SUMMARY,
+    SURFACE,
+    WEAR,
+    arm_path,
+    epoch_path,
+    epochs_path,
+    insert_path,
+    read_record,
+    summary_path,
+    write_record,
+)
 
 __all__ = [
     "RESULTS_FILE",
@@ -37,6 +58,7 @@ __all__ = [
     "create_store",
     "pressure_at_peak_load",
     "read_arms",
+    "read_damage",
     "read_epoch_group",
     "read_initial_mesh",
     "read_knee_cycle",
@@ -47,8 +69,6 @@ __all__ = [
     "remove_stale_temporaries",
     "temporary_path",
 ]
-
-RESULTS_FILE = "results.h5"
 
 SUMMARY_COLUMNS = ("cycles", "wear_volume_mm3", "creep_volume_mm3", "worn_area_mm2",
                    "mean_contact_area_mm2", "mean_cross_shear", "peak_pressure_MPa")
@@ -149,7 +169,7 @@ def create_store(path: str | Path, config_text: str, config_normalised: dict,
     path = Path(path)
 
     def write(f):
-        meta = f.create_group("meta")
+        meta = f.create_group(META)
         meta.attrs["cosim_version"] = __version__
         meta.attrs["created_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
         meta.attrs["units"] = json.dumps(UNITS)
@@ -159,7 +179,7 @@ def create_store(path: str | Path, config_text: str, config_normalised: dict,
         if inputs is not None:
             meta.create_dataset("inputs_json", data=json.dumps(inputs),
                                 dtype=h5py.string_dtype())
-        g = f.create_group("insert")
+        g = f.create_group(INSERT)
         g.attrs["name"] = insert.name
         g.create_dataset("vertices", data=np.asarray(insert.vertices))
         g.create_dataset("faces", data=np.asarray(insert.faces))
@@ -169,32 +189,11 @@ def create_store(path: str | Path, config_text: str, config_normalised: dict,
         g.create_dataset("articular_nodes", data=np.asarray(insert.articular_nodes))
         g.create_dataset("node_areas_m2", data=np.asarray(insert.node_areas))
         g.create_dataset("thickness_m", data=np.asarray(insert.thickness))
-        f.create_group("arms")
+        f.create_group(ARMS)
 
     if path.exists():
         path.unlink()
     _atomic_update(path, write)
-
-
-def _write_cycle(g: h5py.Group, cycle: KneeCycle) -> None:
-    g.attrs["source"] = cycle.source
-    for name in ("time_s", "pose", "force_medial_N", "force_lateral_N", "force_total_N",
-                 "patellofemoral_force_N", "residual", "converged"):
-        g.create_dataset(name, data=np.asarray(getattr(cycle, name)))
-    for group in ("ligament_forces_N", "muscle_forces_N", "muscle_activations"):
-        sub = g.create_group(group)
-        for name, value in getattr(cycle, group).items():
-            sub.create_dataset(name, data=np.asarray(value))
-
-
-def _write_loading(g: h5py.Group, loading: KneeLoading) -> None:
-    g.attrs["source"] = loading.source
-    for name in ("time_s", "pose", "prescribed", "generalised_force", "spring_stiffness",
-                 "spring_dead_zone", "spring_neutral"):
-        g.create_dataset(name, data=np.asarray(getattr(loading, name)))
-    for name in ("tray_M_insert", "carriage_M_femoral"):  # simulator placements (seed 004)
-        if getattr(loading, name) is not None:
-            g.create_dataset(name, data=np.asarray(getattr(loading, name)))
 
 
 def pressure_at_peak_load(history: ContactHistory) -> tuple[int, NDArray[np.float64]]:
@@ -213,9 +212,7 @@ def append_epoch(path: str | Path, arm: str, record: EpochRecord,
     path = Path(path)
 
     def write(f):
-        arms = f.require_group("arms")
-        a = arms.require_group(arm)
-        eps = a.require_group("epochs")
+        eps = f.require_group(epochs_path(arm))
         if record.label in eps:
             del eps[record.label]
         e = eps.create_group(record.label)
@@ -223,62 +220,53 @@ def append_epoch(path: str | Path, arm: str, record: EpochRecord,
         e.attrs["cycles_end"] = record.cycles_end
         e.attrs["loads_recomputed"] = record.loads_recomputed
         e.attrs["stage_wall_s"] = json.dumps(record.stage_wall_s)
-        _write_cycle(e.create_group("msk"), record.boundary_cycle)
-        _write_loading(e.create_group("loading"), record.loading)
-        c = e.create_group("contact")
-        h = record.history
-        for name in ("time_s", "contact_area_m2", "peak_pressure_Pa", "mean_pressure_Pa",
-                     "force_medial_N", "force_lateral_N", "centre_of_pressure_m"):
-            c.create_dataset(name, data=np.asarray(getattr(h, name)))
-        c.create_dataset("femur_pose", data=np.asarray(h.femur_pose))
-        c.attrs["friction_coefficient"] = h.friction_coefficient
-        frame, p = pressure_at_peak_load(h)
+        write_record(e.create_group(MSK), record.boundary_cycle)
+        write_record(e.create_group(LOADING), record.loading)
+        c = e.create_group(CONTACT)
+        write_record(c, record.history, node_history=node_history)
+        frame, p = pressure_at_peak_load(record.history)
         c.attrs["peak_load_frame"] = frame
-        c.create_dataset("pressure_at_peak_load_Pa", data=p)
-        c.create_dataset("max_pressure_Pa", data=np.asarray(h.pressure_Pa).max(axis=0))
-        if node_history:
-            c.create_dataset("pressure_Pa", data=np.asarray(h.pressure_Pa), compression="gzip")
-        _write_cycle(c.create_group("cycle"), record.solved_cycle)
-        w = e.create_group("wear")
-        d = record.damage
-        w.attrs["cycles"] = d.cycles
-        w.attrs["wear_volume_m3"] = d.wear_volume_m3
-        w.attrs["creep_volume_m3"] = d.creep_volume_m3
-        w.attrs["worn_area_m2"] = d.worn_area_m2
+        c.create_dataset("pressure_at_peak_load_Pa", data=p).attrs["unit"] = "Pa"
+        c.create_dataset("max_pressure_Pa", data=np.asarray(record.history.pressure_Pa).max(
+            axis=0)).attrs["unit"] = "Pa"
+        write_record(e.create_group(CONTACT_CYCLE), record.solved_cycle)
+        w = e.create_group(WEAR)
+        write_record(w, record.damage)
         w.attrs["cumulative_wear_volume_m3"] = record.cumulative_wear_volume_m3
         w.attrs["cumulative_creep_volume_m3"] = record.cumulative_creep_volume_m3
-        for name in ("wear_depth_m", "creep_depth_m", "sliding_distance_m", "cross_shear",
-                     "frictional_work_J"):
-            w.create_dataset(name, data=np.asarray(getattr(d, name)))
-        w.create_dataset("cumulative_wear_depth_m", data=record.cumulative_wear_depth_m)
-        w.create_dataset("cumulative_creep_depth_m", data=record.cumulative_creep_depth_m)
-        s = e.create_group("surface")
-        s.create_dataset("vertices", data=np.asarray(record.vertices))
-        _rewrite_summary(f, a)
+        for name in ("cumulative_wear_depth_m", "cumulative_creep_depth_m"):
+            w.create_dataset(name, data=getattr(record, name)).attrs["unit"] = "m"
+        e.create_group(SURFACE).create_dataset(
+            "vertices", data=np.asarray(record.vertices)).attrs["unit"] = "m"
+        _rewrite_summary(f, f[arm_path(arm)])
 
     _atomic_update(path, write)
 
 
 def _rewrite_summary(f: h5py.File, a: h5py.Group) -> None:
-    areas = f["insert/node_areas_m2"][...]
+    """The arm's ``summary``: a row at the first epoch's start (no wear yet, its contact), then
+    one per epoch end (``cosim.wear.metrics.epoch_summary``)."""
+    areas = f[insert_path("node_areas_m2")][...]
     rows = []
-    labels = sorted(a["epochs"])
-    for i, label in enumerate(labels):
-        e = a["epochs"][label]
-        w, c = e["wear"], e["contact"]
-        work = w["frictional_work_J"][...]
-        cs = float(np.sum(work * w["cross_shear"][...]) / np.sum(work)) if work.sum() > 0 else 0.0
-        contact = (float(np.mean(c["contact_area_m2"][...])) * 1e6, cs,
-                   float(np.max(c["peak_pressure_Pa"][...])) * 1e-6)
+    epochs = a[EPOCHS]
+    for i, label in enumerate(sorted(epochs)):
+        e = epochs[label]
+        w, c = e[WEAR], e[CONTACT]
+        contact = dict(node_areas_m2=areas, contact_area_m2=c["contact_area_m2"][...],
+                       peak_pressure_Pa=c["peak_pressure_Pa"][...],
+                       cross_shear=w["cross_shear"][...],
+                       frictional_work_J=w["frictional_work_J"][...])
         if i == 0:
-            rows.append((float(e.attrs["cycles_start"]), 0.0, 0.0, 0.0, *contact))
-        worn = float(np.sum(areas[w["cumulative_wear_depth_m"][...] > tol.worn_depth]))
-        rows.append((float(e.attrs["cycles_end"]), w.attrs["cumulative_wear_volume_m3"] * 1e9,
-                     w.attrs["cumulative_creep_volume_m3"] * 1e9, worn * 1e6, *contact))
-    table = np.array(rows, dtype=[(name, "f8") for name in SUMMARY_COLUMNS])
-    if "summary" in a:
-        del a["summary"]
-    a.create_dataset("summary", data=table)
+            rows.append(epoch_summary(float(e.attrs["cycles_start"]), 0.0, 0.0, None, **contact))
+        rows.append(epoch_summary(float(e.attrs["cycles_end"]),
+                                  w.attrs["cumulative_wear_volume_m3"],
+                                  w.attrs["cumulative_creep_volume_m3"],
+                                  w["cumulative_wear_depth_m"][...], **contact))
+    table = np.array([tuple(row[name] for name in SUMMARY_COLUMNS) for row in rows],
+                     dtype=[(name, "f8") for name in SUMMARY_COLUMNS])
+    if SUMMARY in a:
+        del a[SUMMARY]
+    a.create_dataset(SUMMARY, data=table)
 
 
 # --- reading ---------------------------------------------------------------------------------
@@ -310,7 +298,7 @@ def read_meta(path) -> dict:
     ``config`` (the normalised config, dict) and ``inputs`` (the input files' hashes; None in a
     file written before they were stored)."""
     with _open(path) as f:
-        m = f["meta"]
+        m = f[META]
         return {"cosim_version": str(m.attrs["cosim_version"]),
                 "created_utc": str(m.attrs["created_utc"]),
                 "units": json.loads(m.attrs["units"]),
@@ -318,33 +306,33 @@ def read_meta(path) -> dict:
                 "config": json.loads(m["config_normalised_json"][()].decode()),
                 "inputs": (json.loads(m["inputs_json"][()].decode()) if "inputs_json" in m
                            else None),
-                "n_vertices": int(f["insert/vertices"].shape[0]),
-                "n_nodes": int(f["insert/articular_nodes"].shape[0])}
+                "n_vertices": int(f[insert_path("vertices")].shape[0]),
+                "n_nodes": int(f[insert_path("articular_nodes")].shape[0])}
 
 
 def read_initial_mesh(path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The stored initial insert's ``(vertices, faces)``."""
     with _open(path) as f:
-        return f["insert/vertices"][...], f["insert/faces"][...]
+        return f[insert_path("vertices")][...], f[insert_path("faces")][...]
 
 
 def read_arms(path) -> list[str]:
     with _open(path) as f:
-        return sorted(f["arms"]) if "arms" in f else []
+        return sorted(f[ARMS]) if ARMS in f else []
 
 
 def completed_epochs(path, arm: str) -> list[int]:
     """Indices of the epochs of ``arm`` that are stored (all complete, by construction)."""
     with _open(path) as f:
-        if f"arms/{arm}/epochs" not in f:
+        if epochs_path(arm) not in f:
             return []
-        return sorted(int(k) for k in f[f"arms/{arm}/epochs"])
+        return sorted(int(k) for k in f[epochs_path(arm)])
 
 
 def read_summary(path, arm: str) -> NDArray:
     """The summary table of ``arm`` as a NumPy structured array (columns ``SUMMARY_COLUMNS``)."""
     with _open(path) as f:
-        key = f"arms/{arm}/summary"
+        key = summary_path(arm)
         if key not in f:
             raise InputError(f"no summary for arm '{arm}'", str(path))
         return f[key][...]
@@ -361,41 +349,31 @@ def _read_group(g: h5py.Group) -> dict:
 def read_epoch_group(path, arm: str, index: int) -> dict:
     """Everything stored for one epoch as nested dicts (attributes as ``@name`` keys)."""
     with _open(path) as f:
-        return _read_group(f[f"arms/{arm}/epochs/{index:03d}"])
+        return _read_group(f[epoch_path(arm, index)])
 
 
 def read_knee_cycle(g: dict) -> KneeCycle:
     """Rebuild a KneeCycle from an ``msk`` or ``contact/cycle`` group read by
     :func:`read_epoch_group`."""
-    return KneeCycle(time_s=g["time_s"], pose=g["pose"], force_medial_N=g["force_medial_N"],
-                     force_lateral_N=g["force_lateral_N"], force_total_N=g["force_total_N"],
-                     patellofemoral_force_N=g["patellofemoral_force_N"],
-                     ligament_forces_N={k: v for k, v in g["ligament_forces_N"].items()
-                                        if not k.startswith("@")},
-                     residual=g["residual"], converged=g["converged"].astype(bool),
-                     source=str(g.get("@source", "")),
-                     **{group: {k: v for k, v in g.get(group, {}).items()
-                                if not k.startswith("@")}
-                        for group in ("muscle_forces_N", "muscle_activations")})
+    return read_record(KneeCycle, g, "KneeCycle group")
 
 
 def read_knee_loading(g: dict) -> KneeLoading:
     """Rebuild the KneeLoading from a ``loading`` group read by :func:`read_epoch_group`."""
-    return KneeLoading(time_s=g["time_s"], pose=g["pose"], prescribed=g["prescribed"],
-                       generalised_force=g["generalised_force"],
-                       spring_stiffness=g["spring_stiffness"],
-                       spring_dead_zone=g["spring_dead_zone"],
-                       spring_neutral=g["spring_neutral"], source=str(g.get("@source", "")),
-                       tray_M_insert=g.get("tray_M_insert"),
-                       carriage_M_femoral=g.get("carriage_M_femoral"))
+    return read_record(KneeLoading, g, "KneeLoading group")
+
+
+def read_damage(g: dict) -> Damage:
+    """Rebuild the epoch's Damage from a ``wear`` group read by :func:`read_epoch_group`."""
+    return read_record(Damage, g, "wear group")
 
 
 def read_state(path, arm: str, index: int) -> dict:
     """What resuming after epoch ``index`` needs: ``vertices``, cumulative depths and volumes."""
     with _open(path) as f:
-        e = f[f"arms/{arm}/epochs/{index:03d}"]
-        w = e["wear"]
-        return {"vertices": e["surface/vertices"][...],
+        e = f[epoch_path(arm, index)]
+        w = e[WEAR]
+        return {"vertices": e[SURFACE]["vertices"][...],
                 "cumulative_wear_depth_m": w["cumulative_wear_depth_m"][...],
                 "cumulative_creep_depth_m": w["cumulative_creep_depth_m"][...],
                 "cumulative_wear_volume_m3": float(w.attrs["cumulative_wear_volume_m3"]),
