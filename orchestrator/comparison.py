@@ -39,8 +39,9 @@ import h5py
 import numpy as np
 
 from cosim.core.frames import POSE_DOFS
-from cosim.core.tolerances import tol
-from orchestrator.store import RESULTS_FILE, completed_epochs, read_arms
+from cosim.wear.metrics import epoch_summary, value_at_gait_percent, window_max
+from orchestrator.layout import CONTACT, MSK, RESULTS_FILE, WEAR, epoch_path, insert_path
+from orchestrator.store import completed_epochs, read_arms
 
 __all__ = ["PAPER", "QUANTITIES", "PaperValue", "comparison_markdown", "comparison_rows",
            "epoch_quantities", "write_comparison"]
@@ -108,38 +109,26 @@ PAPER = (
 )
 
 
-def _pct(t: np.ndarray) -> np.ndarray:
-    span = t[-1] - t[0]
-    return 100.0 * (t - t[0]) / span if span > 0 else np.zeros_like(t)
-
-
-def _window_max(pct: np.ndarray, y: np.ndarray, window: tuple[float, float]) -> float:
-    inside = (pct >= window[0]) & (pct <= window[1])
-    return float(np.max(y[inside])) if inside.any() else math.nan
-
-
 def _epoch(e: h5py.Group, areas: np.ndarray) -> dict[str, float]:
-    m, c, w = e["msk"], e["contact"], e["wear"]
-    pct = _pct(m["time_s"][...])
+    m, c, w = e[MSK], e[CONTACT], e[WEAR]
+    t = m["time_s"][...]
     pose = m["pose"][...]
-    work = w["frictional_work_J"][...]
+    summary = epoch_summary(float(e.attrs["cycles_end"]), w.attrs["cumulative_wear_volume_m3"],
+                            w.attrs["cumulative_creep_volume_m3"],
+                            w["cumulative_wear_depth_m"][...], areas, c["contact_area_m2"][...],
+                            c["peak_pressure_Pa"][...], w["cross_shear"][...],
+                            w["frictional_work_J"][...])
     return {
         "cycles_start": float(e.attrs["cycles_start"]),
         "cycles_end": float(e.attrs["cycles_end"]),
-        "lateral_force_20pct_N": float(np.interp(20.0, pct, m["force_lateral_N"][...])),
-        "medial_second_crest_N": _window_max(pct, m["force_medial_N"][...],
-                                             SECOND_PEAK_WINDOW_PCT),
-        "total_second_peak_N": _window_max(pct, m["force_total_N"][...], SECOND_PEAK_WINDOW_PCT),
+        "lateral_force_20pct_N": value_at_gait_percent(t, m["force_lateral_N"][...], 20.0),
+        "medial_second_crest_N": window_max(t, m["force_medial_N"][...], SECOND_PEAK_WINDOW_PCT),
+        "total_second_peak_N": window_max(t, m["force_total_N"][...], SECOND_PEAK_WINDOW_PCT),
         "ap_range_mm": float(np.ptp(pose[:, ANTERIOR])) * 1e3,
-        "external_rotation_peak_deg": math.degrees(_window_max(pct, pose[:, INTERNAL],
-                                                               STANCE_PCT)),
-        "max_contact_pressure_MPa": float(np.max(c["peak_pressure_Pa"][...])) * 1e-6,
-        "mean_contact_area_mm2": float(np.mean(c["contact_area_m2"][...])) * 1e6,
-        "mean_cross_shear": float(work @ w["cross_shear"][...] / work.sum()) if work.sum() > 0
-        else 0.0,
-        "wear_volume_mm3": float(w.attrs["cumulative_wear_volume_m3"]) * 1e9,
-        "worn_area_mm2": float(areas[w["cumulative_wear_depth_m"][...] > tol.worn_depth].sum())
-        * 1e6,
+        "external_rotation_peak_deg": math.degrees(window_max(t, pose[:, INTERNAL], STANCE_PCT)),
+        "max_contact_pressure_MPa": summary["peak_pressure_MPa"],
+        **{key: summary[key] for key in ("mean_contact_area_mm2", "mean_cross_shear",
+                                         "wear_volume_mm3", "worn_area_mm2")},
     }
 
 
@@ -153,8 +142,8 @@ def epoch_quantities(results, arm: str) -> list[dict[str, float]]:
     key (definitions in the module docstring)."""
     path = _results_path(results)
     with h5py.File(path, "r") as f:
-        areas = f["insert/node_areas_m2"][...]
-        return [_epoch(f[f"arms/{arm}/epochs/{i:03d}"], areas)
+        areas = f[insert_path("node_areas_m2")][...]
+        return [_epoch(f[epoch_path(arm, i)], areas)
                 for i in completed_epochs(path, arm)]
 
 

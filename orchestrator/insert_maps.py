@@ -25,6 +25,7 @@ from matplotlib.tri import Triangulation  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from cosim.core.errors import InputError  # noqa: E402
+from orchestrator.layout import CONTACT, INSERT, WEAR, epoch_path, epochs_path  # noqa: E402
 
 __all__ = ["MAP_QUANTITIES", "InsertMap", "draw_insert_map", "insert_map_figures",
            "write_map_index"]
@@ -45,11 +46,11 @@ class MapQuantity:
 
 #: file stem -> quantity
 MAP_QUANTITIES = {
-    "map_wear_depth": MapQuantity("wear", "cumulative_wear_depth_m", 1e3, "mm",
+    "map_wear_depth": MapQuantity(WEAR, "cumulative_wear_depth_m", 1e3, "mm",
                                   "cumulative wear depth", "viridis"),
-    "map_pressure_peak_load": MapQuantity("contact", "pressure_at_peak_load_Pa", 1e-6, "MPa",
+    "map_pressure_peak_load": MapQuantity(CONTACT, "pressure_at_peak_load_Pa", 1e-6, "MPa",
                                           "contact pressure at peak load", "magma"),
-    "map_cross_shear": MapQuantity("wear", "cross_shear", 1.0, "-", "cross-shear ratio",
+    "map_cross_shear": MapQuantity(WEAR, "cross_shear", 1.0, "-", "cross-shear ratio",
                                    "cividis"),
 }
 DIFFERENCE_MAP = "map_wear_depth_coupled_minus_fixed"
@@ -80,14 +81,14 @@ class _Surface:
 
 
 def _surface(f: h5py.File) -> _Surface:
-    ins = f["insert"]
+    ins = f[INSERT]
     nodes = ins["articular_nodes"][...]
     node_of_vertex = np.full(ins["vertices"].shape[0], -1, dtype=np.int64)
     node_of_vertex[nodes] = np.arange(len(nodes))
     tris = node_of_vertex[ins["faces"][...][ins["articular_faces"][...]]]
     if tris.size == 0 or np.any(tris < 0):
         raise InputError("the articular faces do not map onto the articular nodes",
-                         f"{f.filename}:/insert")
+                         f"{f.filename}:/{INSERT}")
     return _Surface(ins["vertices"][...][nodes], tris, ins["vertex_compartment"][...][nodes])
 
 
@@ -118,12 +119,12 @@ def draw_insert_map(ax, nodes_m: np.ndarray, triangles: np.ndarray, values: np.n
 
 
 def _first_last(f: h5py.File, arm: str) -> list[int]:
-    labels = sorted(int(k) for k in f[f"arms/{arm}/epochs"])
+    labels = sorted(int(k) for k in f[epochs_path(arm)])
     return sorted({labels[0], labels[-1]})
 
 
 def _epoch(f: h5py.File, arm: str, index: int) -> h5py.Group:
-    return f[f"arms/{arm}/epochs/{index:03d}"]
+    return f[epoch_path(arm, index)]
 
 
 def _figure(surface: _Surface, panels: list[tuple[str, int, float, np.ndarray]], cmap: str,
@@ -172,8 +173,8 @@ def insert_map_figures(results: str | Path, report_dir: str | Path,
                              f"{q.label} [{q.unit}]", f"{q.label} (top view, same scale in "
                              "every panel)", report_dir / f"{stem}.png", stem, q.unit, n_cols)
         if {"coupled", "fixed"} <= set(arms):
-            common = sorted(set(int(k) for k in f["arms/coupled/epochs"])
-                            & set(int(k) for k in f["arms/fixed/epochs"]))
+            common = sorted(set(int(k) for k in f[epochs_path("coupled")])
+                            & set(int(k) for k in f[epochs_path("fixed")]))
             q = MAP_QUANTITIES["map_wear_depth"]
             last = common[-1]
             diff = (_epoch(f, "coupled", last)[q.group][q.dataset][...]

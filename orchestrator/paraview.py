@@ -24,6 +24,17 @@ import meshio
 import numpy as np
 
 from cosim.core.errors import InputError
+from orchestrator.layout import (
+    ARMS,
+    CONTACT,
+    LOADING,
+    SURFACE,
+    WEAR,
+    epoch_label,
+    epoch_path,
+    epochs_path,
+    insert_path,
+)
 
 __all__ = ["NODE_FIELDS", "write_epoch_vtu", "write_frame_series", "write_pvd",
            "write_vtu_from_store"]
@@ -34,12 +45,12 @@ RESOLVE_RTOL = 1e-6
 
 #: field name in the VTU -> (group, dataset) in an epoch of results.h5
 NODE_FIELDS = {
-    "pressure_at_peak_load_Pa": ("contact", "pressure_at_peak_load_Pa"),
-    "max_pressure_Pa": ("contact", "max_pressure_Pa"),
-    "cumulative_wear_depth_m": ("wear", "cumulative_wear_depth_m"),
-    "cumulative_creep_depth_m": ("wear", "cumulative_creep_depth_m"),
-    "cross_shear": ("wear", "cross_shear"),
-    "sliding_distance_m": ("wear", "sliding_distance_m"),
+    "pressure_at_peak_load_Pa": (CONTACT, "pressure_at_peak_load_Pa"),
+    "max_pressure_Pa": (CONTACT, "max_pressure_Pa"),
+    "cumulative_wear_depth_m": (WEAR, "cumulative_wear_depth_m"),
+    "cumulative_creep_depth_m": (WEAR, "cumulative_creep_depth_m"),
+    "cross_shear": (WEAR, "cross_shear"),
+    "sliding_distance_m": (WEAR, "sliding_distance_m"),
 }
 
 
@@ -95,21 +106,19 @@ def write_vtu_from_store(results: str | Path, out_dir: str | Path,
     out_dir = Path(out_dir)
     written = []
     with h5py.File(results, "r") as f:
-        ins = f["insert"]
-        faces, nodes = ins["faces"][...], ins["articular_nodes"][...]
-        comp = ins["vertex_compartment"][...]
-        for arm in arms or sorted(f["arms"]):
-            if f"arms/{arm}/epochs" not in f:
+        faces, nodes = f[insert_path("faces")][...], f[insert_path("articular_nodes")][...]
+        comp = f[insert_path("vertex_compartment")][...]
+        for arm in arms or sorted(f[ARMS]):
+            if epochs_path(arm) not in f:
                 continue
             entries = []
-            for label in sorted(f[f"arms/{arm}/epochs"]):
-                e = f[f"arms/{arm}/epochs/{label}"]
+            for label, e in sorted(f[epochs_path(arm)].items()):
                 rel = f"{arm}/{arm}_{label}.vtu"
                 entries.append((float(e.attrs["cycles_end"]) / 1e6, rel))
                 if labels is not None and label not in labels:
                     continue
                 fields = {name: e[g][d][...] for name, (g, d) in NODE_FIELDS.items()}
-                written.append(write_epoch_vtu(out_dir / "vtu" / rel, e["surface/vertices"][...],
+                written.append(write_epoch_vtu(out_dir / "vtu" / rel, e[SURFACE]["vertices"][...],
                                                faces, nodes, fields, comp))
             write_pvd(out_dir / "vtu" / f"{arm}.pvd", entries)
     return written
@@ -136,18 +145,17 @@ def write_frame_series(results: str | Path, out_dir: str | Path, arm: str, index
     from orchestrator.stages import build_stages
     from orchestrator.store import read_epoch_group, read_knee_loading, read_meta
 
-    label = f"{index:03d}"
+    label = epoch_label(index)
     with h5py.File(results, "r") as f:
-        if f"arms/{arm}/epochs/{label}" not in f:
+        if epoch_path(arm, index) not in f:
             raise InputError(f"no epoch {label} of arm '{arm}' (stored: "
-                             f"{', '.join(sorted(f.get(f'arms/{arm}/epochs', {}))) or 'none'})",
+                             f"{', '.join(sorted(f.get(epochs_path(arm), {}))) or 'none'})",
                              str(results))
-        ins = f["insert"]
-        faces, nodes = ins["faces"][...], ins["articular_nodes"][...]
-        comp = ins["vertex_compartment"][...]
-        before = (ins["vertices"][...] if index == 0
-                  else f[f"arms/{arm}/epochs/{index - 1:03d}/surface/vertices"][...])
-        stored = f[f"arms/{arm}/epochs/{label}/contact"]
+        faces, nodes = f[insert_path("faces")][...], f[insert_path("articular_nodes")][...]
+        comp = f[insert_path("vertex_compartment")][...]
+        before = (f[insert_path("vertices")][...] if index == 0
+                  else f[epoch_path(arm, index - 1)][SURFACE]["vertices"][...])
+        stored = f[epoch_path(arm, index)][CONTACT]
         stored_force = np.stack([stored["force_medial_N"][...], stored["force_lateral_N"][...]])
     if stages is None:
         stages = build_stages(StudyConfig.model_validate(read_meta(results)["config"]))
@@ -155,7 +163,7 @@ def write_frame_series(results: str | Path, out_dir: str | Path, arm: str, index
     if not np.array_equal(np.asarray(insert0.faces), faces):
         raise InputError("the stored config now builds an insert of another topology than the "
                          "stored one", str(results))
-    loading = read_knee_loading(read_epoch_group(results, arm, index)["loading"])
+    loading = read_knee_loading(read_epoch_group(results, arm, index)[LOADING])
     implant = stages.implant.with_insert(insert0.with_vertices(before))
     _, history = stages.solve_cycle(implant, loading, stages.contact_settings)
     force = np.stack([history.force_medial_N, history.force_lateral_N])

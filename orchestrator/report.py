@@ -34,11 +34,25 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cosim.core.errors import InputError  # noqa: E402
+from cosim.wear.metrics import (  # noqa: E402
+    gait_percent,
+    max_depth_mm,
+    value_at_gait_percent,
+    wear_rate_mm3_per_Mc,
+)
 from orchestrator.comparison import write_comparison  # noqa: E402
 from orchestrator.insert_maps import insert_map_figures, write_map_index  # noqa: E402
+from orchestrator.layout import (  # noqa: E402
+    CONTACT_CYCLE,
+    LOADING,
+    MSK,
+    RESULTS_FILE,
+    WEAR,
+    epoch_path,
+    epochs_path,
+)
 from orchestrator.schedule import epoch_boundaries  # noqa: E402
 from orchestrator.store import (  # noqa: E402
-    RESULTS_FILE,
     SUMMARY_COLUMNS,
     completed_epochs,
     read_arms,
@@ -102,22 +116,17 @@ def _force_scale(results: Path, units: ForceUnit) -> tuple[float, str]:
 
 
 def _epoch_cycles(f: h5py.File, arm: str) -> list[tuple[str, h5py.Group]]:
-    eps = f[f"arms/{arm}/epochs"]
+    eps = f[epochs_path(arm)]
     return [(label, eps[label]) for label in sorted(eps)]
-
-
-def _gait_percent(t: np.ndarray) -> np.ndarray:
-    span = t[-1] - t[0]
-    return 100.0 * (t - t[0]) / span if span > 0 else np.zeros_like(t)
 
 
 def held_dofs(f: h5py.File, arms: list[str]) -> dict[int, float]:
     """Pose columns that every stored cycle holds constant (prescribed by the load source and
     never changing): column -> held value [rad or m]."""
     held = {}
-    loading = f[f"arms/{arms[0]}/epochs/000/loading"]
+    loading = f[epoch_path(arms[0], 0)][LOADING]
     for col in np.flatnonzero(loading["prescribed"][...]):
-        values = np.concatenate([e["contact/cycle/pose"][:, col] for arm in arms
+        values = np.concatenate([e[CONTACT_CYCLE]["pose"][:, col] for arm in arms
                                  for _, e in _epoch_cycles(f, arm)])
         if np.ptp(values) == 0.0:
             held[int(col)] = float(values[0])
@@ -138,7 +147,7 @@ def _per_epoch_figure(f: h5py.File, arms: list[str], group: str, series: list[tu
         end = max(float(e.attrs["cycles_end"]) for _, e in eps)
         for _label, e in eps:
             g = e[group]
-            x = _gait_percent(g["time_s"][...])
+            x = gait_percent(g["time_s"][...])
             colour = cmap(float(e.attrs["cycles_start"]) / end if end > 0 else 0.0)
             for i, (_, key, scale, _unit) in enumerate(series):
                 if i in held or (isinstance(key, str) and key not in g):
@@ -205,17 +214,16 @@ def cycle_metrics(results: str | Path, arm: str, index: int,
     path = Path(results) / RESULTS_FILE if Path(results).is_dir() else Path(results)
     scale, u = _force_scale(path, units)
     with h5py.File(path, "r") as f:
-        e = f[f"arms/{arm}/epochs/{index:03d}"]
-        c = e["contact/cycle"]
-        pct = _gait_percent(c["time_s"][...])
+        e = f[epoch_path(arm, index)]
+        c = e[CONTACT_CYCLE]
         pose = c["pose"][...]
         lat = c["force_lateral_N"][...] * scale
         out = {f"peak_medial_{u}": float(np.max(c["force_medial_N"][...])) * scale,
                f"peak_lateral_{u}": float(np.max(lat)),
-               f"lateral_at_20pct_{u}": float(np.interp(20.0, pct, lat)),
+               f"lateral_at_20pct_{u}": value_at_gait_percent(c["time_s"][...], lat, 20.0),
                "ap_range_mm": float(np.ptp(pose[:, 3]) * 1e3),
                "ie_range_deg": float(np.degrees(np.ptp(pose[:, 2])))}
-        for name, v in e["msk/ligament_forces_N"].items():
+        for name, v in e[MSK]["ligament_forces_N"].items():
             out[f"peak_{name}_{u}"] = float(np.max(v[...])) * scale
     return out
 
@@ -233,9 +241,9 @@ def report_rows(results: str | Path, arm: str) -> np.ndarray:
     with h5py.File(path, "r") as f:
         depth = [(0.0, 0.0)]
         for _, e in _epoch_cycles(f, arm):
-            w = e["wear"]["cumulative_wear_depth_m"][...]
-            c = e["wear"]["cumulative_creep_depth_m"][...]
-            depth.append((float(np.max(w)) * 1e3, float(np.max(w + c)) * 1e3))
+            w = e[WEAR]["cumulative_wear_depth_m"][...]
+            c = e[WEAR]["cumulative_creep_depth_m"][...]
+            depth.append((max_depth_mm(w), max_depth_mm(w + c)))
     if len(depth) != len(s):
         raise InputError(f"summary of arm '{arm}' has {len(s)} rows for {len(depth) - 1} epochs",
                          str(path))
@@ -244,7 +252,7 @@ def report_rows(results: str | Path, arm: str) -> np.ndarray:
         rows[name] = s[name]
     rows["max_linear_wear_mm"], rows["max_penetration_mm"] = np.asarray(depth).T
     rate = np.full(len(s), np.nan)
-    rate[1:] = np.diff(s["wear_volume_mm3"]) / np.diff(s["cycles"]) * 1e6
+    rate[1:] = wear_rate_mm3_per_Mc(np.diff(s["wear_volume_mm3"]), np.diff(s["cycles"]))
     rows["wear_rate_mm3_per_Mc"] = rate
     rows["mass_loss_mg"] = s["wear_volume_mm3"] * 1e-9 * UHMWPE_DENSITY_KG_M3 * 1e6
     return rows
@@ -361,13 +369,13 @@ def write_summary_csv(results: str | Path, path: str | Path) -> Path:
 
 def _ligament_names(f: h5py.File, arms: list[str]) -> list[str]:
     return sorted({name for arm in arms for _, e in _epoch_cycles(f, arm)
-                   for name in e["msk/ligament_forces_N"]})
+                   for name in e[MSK]["ligament_forces_N"]})
 
 
 def _never_tense(f: h5py.File, arms: list[str], name: str) -> bool:
-    return all(float(np.max(e[f"msk/ligament_forces_N/{name}"][...])) <= 0.0
+    return all(float(np.max(e[MSK]["ligament_forces_N"][name][...])) <= 0.0
                for arm in arms for _, e in _epoch_cycles(f, arm)
-               if name in e["msk/ligament_forces_N"])
+               if name in e[MSK]["ligament_forces_N"])
 
 
 def make_report(out_dir: str | Path, units: ForceUnit = ForceUnit.N,
@@ -405,14 +413,14 @@ def make_report(out_dir: str | Path, units: ForceUnit = ForceUnit.N,
     with h5py.File(results, "r") as f:
         total = [("medial", "force_medial_N", scale, u), ("lateral", "force_lateral_N", scale, u),
                  ("total", "force_total_N", scale, u)]
-        written.append(_per_epoch_figure(f, arms, "contact/cycle", total, report / "forces.png",
+        written.append(_per_epoch_figure(f, arms, CONTACT_CYCLE, total, report / "forces.png",
                                          "Tibiofemoral contact force per epoch"))
         held = held_dofs(f, arms)
         kin = [(name, lambda g, c=col: g["pose"][:, c], s, unit)
                for col, name, s, unit in _KINEMATICS]
         notes = {i: f"held at {held[col] * s:.3g} {unit} by the load source"
                  for i, (col, _, s, unit) in enumerate(_KINEMATICS) if col in held}
-        written.append(_per_epoch_figure(f, arms, "contact/cycle", kin,
+        written.append(_per_epoch_figure(f, arms, CONTACT_CYCLE, kin,
                                          report / "kinematics.png", "Tibiofemoral kinematics",
                                          notes))
         ligs = _ligament_names(f, arms)
@@ -420,7 +428,7 @@ def make_report(out_dir: str | Path, units: ForceUnit = ForceUnit.N,
             series = [(name, f"ligament_forces_N/{name}", scale, u) for name in ligs]
             slack = {i: "slack (no tension) in every epoch" for i, name in enumerate(ligs)
                      if _never_tense(f, arms, name)}
-            written.append(_per_epoch_figure(f, arms, "msk", series, report / "ligaments.png",
+            written.append(_per_epoch_figure(f, arms, MSK, series, report / "ligaments.png",
                                              "Ligament forces per epoch", slack))
     written.append(_vs_cycles_figure(results, arms,
                                      [("mean_contact_area_mm2", "mean contact area [mm²]"),

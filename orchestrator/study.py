@@ -40,12 +40,12 @@ from cosim.msk.readers.opensim_files import write_cycle_files
 from cosim.wear.damage import accumulated_damage
 from orchestrator.config import Arm, ConvergenceConfig, StudyConfig, config_differences
 from orchestrator.inputs import input_differences, input_digest
+from orchestrator.layout import LOADING, MSK, RESULTS_FILE, WEAR
 from orchestrator.outdir import output_lock, prepare_output_dir
 from orchestrator.paraview import write_vtu_from_store
 from orchestrator.schedule import AdaptiveEpochs, Epoch, epoch_boundaries, epochs
 from orchestrator.stages import Stages, build_stages
 from orchestrator.store import (
-    RESULTS_FILE,
     EpochRecord,
     append_epoch,
     completed_epochs,
@@ -249,7 +249,7 @@ def _stored_fixed_loads(results: Path, arms: list[str]):
     for arm in arms:
         if 0 in completed_epochs(results, arm):
             g = read_epoch_group(results, arm, 0)
-            return read_knee_loading(g["loading"]), read_knee_cycle(g["msk"])
+            return read_knee_loading(g[LOADING]), read_knee_cycle(g[MSK])
     return None
 
 
@@ -353,7 +353,7 @@ def _observe_stored(schedule: AdaptiveEpochs, results: Path, epoch: Epoch, arms:
     """On resume, give the controller the stored damage of ``epoch`` (same float64 values as
     when it was computed, so the resumed schedule continues with the same boundaries)."""
     for arm in arms:
-        w = read_epoch_group(results, arm, epoch.index)["wear"]
+        w = read_epoch_group(results, arm, epoch.index)[WEAR]
         schedule.observe(epoch.index, arm, w["wear_depth_m"], float(w["@cycles"]))
 
 

@@ -16,7 +16,8 @@ from cosim.implant.insert import LATERAL, MEDIAL, Insert
 from cosim.wear.surface import worn as worn_insert
 
 __all__ = ["epoch_summary", "gait_percent", "max_depth_mm", "mean_cross_shear",
-           "value_at_gait_percent", "volume_mm3", "wear_metrics", "window_max", "worn_area_mm2"]
+           "value_at_gait_percent", "volume_mm3", "wear_metrics", "wear_rate_mm3_per_Mc",
+           "window_max", "worn_area_mm2"]
 
 Array = NDArray[np.float64]
 
@@ -44,6 +45,12 @@ def max_depth_mm(depth_m: Array) -> float:
     return float(np.max(depth_m, initial=0.0)) * 1e3
 
 
+def wear_rate_mm3_per_Mc(volume_mm3, cycles):
+    """Wear rate V / n × 10⁶ [mm^3/Mc] of a volume [mm^3] worn over ``cycles`` (scalars or
+    arrays of epoch increments)."""
+    return volume_mm3 / cycles * 1e6
+
+
 def epoch_summary(cycles: float, wear_volume_m3: float, creep_volume_m3: float,
                   wear_depth_m: Array | None, node_areas_m2: Array, contact_area_m2: Array,
                   peak_pressure_Pa: Array, cross_shear: Array,
@@ -66,8 +73,8 @@ def epoch_summary(cycles: float, wear_volume_m3: float, creep_volume_m3: float,
     (frictional-work-weighted), ``peak_pressure_MPa`` (max over frames).
     """
     return {"cycles": float(cycles),
-            "wear_volume_mm3": wear_volume_m3 * 1e9,
-            "creep_volume_mm3": creep_volume_m3 * 1e9,
+            "wear_volume_mm3": float(wear_volume_m3) * 1e9,
+            "creep_volume_mm3": float(creep_volume_m3) * 1e9,
             "worn_area_mm2": 0.0 if wear_depth_m is None
             else worn_area_mm2(wear_depth_m, node_areas_m2),
             "mean_contact_area_mm2": float(np.mean(contact_area_m2)) * 1e6,

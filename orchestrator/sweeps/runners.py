@@ -18,6 +18,19 @@ import yaml
 
 from cosim.core.errors import InputError
 from cosim.core.frames import inverse_transform, pose_from_matrices
+from cosim.wear.metrics import max_depth_mm, volume_mm3, wear_rate_mm3_per_Mc
+from orchestrator.layout import (
+    ARMS,
+    CONTACT,
+    CONTACT_CYCLE,
+    EPOCHS,
+    LOADING,
+    MSK,
+    SUMMARY,
+    WEAR,
+    arm_path,
+    insert_path,
+)
 from orchestrator.sweeps.spec import RunnerName
 
 __all__ = ["arm_summary_keys", "check_output_keys", "run_study_config", "runner_function",
@@ -32,21 +45,22 @@ _POSE_NAMES = (("flexion_deg", np.degrees), ("adduction_deg", np.degrees),
 
 def _arm_summary(f: h5py.File, arm: str) -> dict[str, Any]:
     """Reported quantities of one arm (units in the names)."""
-    a = f[f"arms/{arm}"]
-    labels = sorted(a["epochs"])
-    first, last = a["epochs"][labels[0]], a["epochs"][labels[-1]]
-    table = a["summary"][...]
-    areas = f["insert/node_areas_m2"][...]
-    comp = f["insert/vertex_compartment"][...][f["insert/articular_nodes"][...]]
+    a = f[arm_path(arm)]
+    labels = sorted(a[EPOCHS])
+    first, last = a[EPOCHS][labels[0]], a[EPOCHS][labels[-1]]
+    table = a[SUMMARY][...]
+    areas = f[insert_path("node_areas_m2")][...]
+    comp = f[insert_path("vertex_compartment")][...][f[insert_path("articular_nodes")][...]]
     out: dict[str, Any] = {name: float(table[name][-1]) for name in table.dtype.names}
     out["summary"] = {name: table[name] for name in table.dtype.names}
     cycles = float(last.attrs["cycles_end"])
-    out["wear_rate_mm3_per_Mc"] = out["wear_volume_mm3"] / cycles * 1e6 if cycles > 0 else 0.0
-    depth = last["wear/cumulative_wear_depth_m"][...]
-    out["max_wear_depth_mm"] = float(depth.max()) * 1e3 if depth.size else 0.0
-    creep = last["wear/cumulative_creep_depth_m"][...]
-    out["max_total_depth_mm"] = float((depth + creep).max()) * 1e3 if depth.size else 0.0
-    c = first["contact"]
+    out["wear_rate_mm3_per_Mc"] = (wear_rate_mm3_per_Mc(out["wear_volume_mm3"], cycles)
+                                   if cycles > 0 else 0.0)
+    depth = last[WEAR]["cumulative_wear_depth_m"][...]
+    out["max_wear_depth_mm"] = max_depth_mm(depth)
+    creep = last[WEAR]["cumulative_creep_depth_m"][...]
+    out["max_total_depth_mm"] = max_depth_mm(depth + creep)
+    c = first[CONTACT]
     peak, mean = c["peak_pressure_Pa"][...], c["mean_pressure_Pa"][...]
     area = c["contact_area_m2"][...]
     out.update({
@@ -58,25 +72,25 @@ def _arm_summary(f: h5py.File, arm: str) -> dict[str, Any]:
         "max_mean_pressure_MPa": float(mean.max()) * 1e-6,
         "max_contact_area_mm2": float(area.max()) * 1e6,
     })
-    pose = c["cycle/pose"][...]
+    pose = first[CONTACT_CYCLE]["pose"][...]
     for j, (name, conv) in enumerate(_POSE_NAMES):
         out[f"{name}_frames"] = conv(pose[:, j])
         out[f"{name.rsplit('_', 1)[0]}_range_{name.rsplit('_', 1)[1]}"] = float(
             np.ptp(conv(pose[:, j])))
-    rig = _rig_pose(first["loading"], c["femur_pose"][...])
+    rig = _rig_pose(first[LOADING], c["femur_pose"][...])
     if rig is not None:  # simulator kinematics: the carriage in the tray, from the springs' rest
         for j, (name, conv) in enumerate(_POSE_NAMES):
             out[f"rig_{name}_frames"] = conv(rig[:, j])
             out[f"rig_{name.rsplit('_', 1)[0]}_range_{name.rsplit('_', 1)[1]}"] = float(
                 np.ptp(conv(rig[:, j])))
-    out.update(_not_converged(a["epochs"], labels))
+    out.update(_not_converged(a[EPOCHS], labels))
     node_max = c["max_pressure_Pa"][...]
     for k, side in enumerate(("medial", "lateral")):
         mask = comp == k
         out[f"max_pressure_{side}_MPa"] = float(node_max[mask].max()) * 1e-6 if mask.any() \
             else 0.0
-        out[f"wear_volume_{side}_mm3"] = float(np.sum(depth[mask] * areas[mask])) * 1e9
-        out[f"max_wear_depth_{side}_mm"] = float(depth[mask].max()) * 1e3 if mask.any() else 0.0
+        out[f"wear_volume_{side}_mm3"] = volume_mm3(depth[mask], areas[mask])
+        out[f"max_wear_depth_{side}_mm"] = max_depth_mm(depth[mask])
         if "pressure_Pa" in c:  # per-frame per-node history (output.node_history)
             hist = c["pressure_Pa"][...]
             out[f"peak_pressure_{side}_MPa_frames"] = (hist[:, mask].max(axis=1) * 1e-6
@@ -92,14 +106,14 @@ def _not_converged(epochs: h5py.Group, labels: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     first = epochs[labels[0]]
     # for a simulator source the stored boundary cycle ("msk") is the contact solve itself
-    own_load = first["msk"].attrs.get("source") != first["contact/cycle"].attrs.get("source")
-    for key, dataset in (("contact", "contact/cycle/converged"), ("load", "msk/converged")):
+    own_load = first[MSK].attrs.get("source") != first[CONTACT_CYCLE].attrs.get("source")
+    for key, dataset in (("contact", f"{CONTACT_CYCLE}/converged"), ("load", f"{MSK}/converged")):
         flags = [epochs[label][dataset][...].astype(bool) for label in labels
                  if dataset in epochs[label]]
         if flags and (key == "contact" or own_load):
             out[f"{key}_frames_not_converged"] = float(sum(int((~f).sum()) for f in flags))
-    if "contact/cycle/converged" in first:
-        out["converged_frames"] = first["contact/cycle/converged"][...].astype(float)
+    if f"{CONTACT_CYCLE}/converged" in first:
+        out["converged_frames"] = first[CONTACT_CYCLE]["converged"][...].astype(float)
     return out
 
 
@@ -183,7 +197,7 @@ def study_summary(results: str | Path) -> dict[str, Any]:
     The first arm's keys are also given at the top level.
     """
     with h5py.File(results, "r") as f:
-        arms = sorted(f["arms"]) if "arms" in f else []
+        arms = sorted(f[ARMS]) if ARMS in f else []
         if not arms:
             raise InputError("the study stored no arm", str(results))
         out: dict[str, Any] = {arm: _arm_summary(f, arm) for arm in arms}
