@@ -35,7 +35,7 @@ __all__ = [
     "ARMS", "CONTACT", "CONTACT_CYCLE", "EPOCHS", "FIELD_UNITS", "INSERT", "LOADING", "META",
     "MSK", "NODE_HISTORY", "NOT_STORED", "RESULTS_FILE", "SUMMARY", "SURFACE", "WEAR",
     "arm_path", "epoch_label", "epoch_path", "epochs_path", "field_kind", "field_unit",
-    "insert_path", "read_record", "summary_path", "write_record",
+    "insert_path", "nested", "read_record", "summary_path", "write_record",
 ]
 
 RESULTS_FILE = "results.h5"
@@ -102,6 +102,14 @@ def insert_path(name: str) -> str:
     """A dataset of the initial insert: ``vertices``, ``faces``, ``articular_faces``,
     ``vertex_compartment``, ``articular_nodes``, ``node_areas_m2``, ``thickness_m``."""
     return f"{INSERT}/{name}"
+
+
+def nested(tree: Mapping, path: str):
+    """``tree[a][b]`` for ``path`` ``a/b``: a group of the nested dicts of
+    ``orchestrator.store.read_epoch_group`` (``nested(g, CONTACT_CYCLE)``)."""
+    for part in path.split("/"):
+        tree = tree[part]
+    return tree
 
 
 def field_unit(name: str) -> str | None:

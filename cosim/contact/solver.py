@@ -56,6 +56,7 @@ from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import ContactHistory, KneeCycle, KneeLoading
 from cosim.implant.alignment import placed_implant
 from cosim.implant.implant import Implant
+from cosim.implant.insert import LATERAL, MEDIAL
 
 __all__ = ["FrameStatus", "InsertContact", "PoseSolution", "Springs", "solve_cycle",
            "solve_pose", "spring_force"]
@@ -423,15 +424,19 @@ def solve_cycle(implant: Implant, loading: KneeLoading, settings: ContactSetting
         residual=np.array([s.residual_norm for s in sols]), converged=converged,
         source=f"contact:{loading.source}" if loading.source else "contact",
     )
+    pressure = np.array([c.pressure_Pa for c in contacts])
     history = ContactHistory(
         time_s=np.asarray(loading.time_s, dtype=float), femur_pose=femur_pose,
-        pressure_Pa=np.array([c.pressure_Pa for c in contacts]), slip_m=slip,
+        pressure_Pa=pressure, slip_m=slip,
         contact_area_m2=np.array([c.contact_area_m2 for c in contacts]),
         peak_pressure_Pa=np.array([c.peak_pressure_Pa for c in contacts]),
         mean_pressure_Pa=np.array([c.mean_pressure_Pa for c in contacts]),
         force_medial_N=cycle.force_medial_N, force_lateral_N=cycle.force_lateral_N,
         centre_of_pressure_m=centres,
         friction_coefficient=settings.friction_coefficient,
+        compartment_contact_area_m2=np.stack(
+            [((pressure > 0) * insert.node_areas)[:, insert.compartment == c].sum(axis=1)
+             for c in (MEDIAL, LATERAL)], axis=1),
     )
     return cycle, history
 

@@ -148,6 +148,8 @@ class ContactHistory:
     centre_of_pressure_m : (n, 2, 3) medial (index 0) and lateral (1) centres of pressure in the
         insert frame [m] (NaN where a compartment carries no load).
     friction_coefficient : μ used for tangential traction and frictional work [-].
+    compartment_contact_area_m2 : (n, 2) contact area of the medial (index 0) and lateral (1)
+        nodes in contact (pressure > 0) [m^2]; None where the producer does not give it.
     """
 
     time_s: Array
@@ -161,11 +163,15 @@ class ContactHistory:
     force_lateral_N: Array
     centre_of_pressure_m: Array
     friction_coefficient: float = 0.04
+    compartment_contact_area_m2: Array | None = None
 
     def __post_init__(self):
         n, k = np.shape(self.pressure_Pa)
         if np.shape(self.slip_m) != (n, k, 3):
             raise ValueError(f"ContactHistory.slip_m must be ({n}, {k}, 3)")
+        area = self.compartment_contact_area_m2
+        if area is not None and np.shape(area) != (n, 2):
+            raise ValueError(f"ContactHistory.compartment_contact_area_m2 must be ({n}, 2)")
         freeze_arrays(self)
 
     @property

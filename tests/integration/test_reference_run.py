@@ -137,6 +137,20 @@ def test_comparison_detects_a_changed_value(rerun):
     assert f"{key}: missing" in differences(dropped, reference)
 
 
+def test_compartment_contact_areas_add_up_to_the_contact_area(rerun):
+    """The output added after the reference (``ContactHistory.compartment_contact_area_m2``,
+    docs/architecture.md): medial + lateral = the total contact area of every frame, each >= 0,
+    and both compartments carry contact somewhere in the cycle."""
+    for arm in ("coupled", "fixed"):
+        for i in range(3):
+            contact = f"arms/{arm}/epochs/{i:03d}/contact"
+            parts = rerun[f"{contact}/compartment_contact_area_m2"]
+            total = rerun[f"{contact}/contact_area_m2"]
+            np.testing.assert_allclose(parts.sum(axis=1), total, rtol=1e-12,
+                                       atol=1e-12 * total.max())
+            assert np.all(parts >= 0) and np.all(parts.max(axis=0) > 0)
+
+
 if __name__ == "__main__":
     if sys.argv[1:] != ["--regenerate"]:
         sys.exit(__doc__)
