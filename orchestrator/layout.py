@@ -124,7 +124,8 @@ def field_kind(cls: type, name: str) -> str:
     """How a field of record class ``cls`` is stored: ``mapping`` (a subgroup), ``scalar`` (an
     attribute) or ``array`` (a dataset), from its type annotation."""
     hint = typing.get_type_hints(cls)[name]
-    options = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    options = typing.get_args(hint) if union else (hint,)
     options = [o for o in options if o is not type(None)]
     if any(typing.get_origin(o) is dict for o in options):
         return "mapping"
