@@ -35,7 +35,7 @@ __all__ = [
     "ARMS", "CONTACT", "CONTACT_CYCLE", "EPOCHS", "FIELD_UNITS", "INSERT", "LOADING", "META",
     "MSK", "NODE_HISTORY", "NOT_STORED", "RESULTS_FILE", "SUMMARY", "SURFACE", "WEAR",
     "arm_path", "epoch_label", "epoch_path", "epochs_path", "field_kind", "field_unit",
-    "insert_path", "nested", "read_record", "summary_path", "write_record",
+    "insert_path", "nested", "read_record", "summary_path", "write_dataset", "write_record",
 ]
 
 RESULTS_FILE = "results.h5"
@@ -154,17 +154,22 @@ def write_record(g: h5py.Group, record, node_history: bool = False) -> None:
         elif kind == "mapping":
             sub = g.create_group(f.name)
             for key, v in value.items():
-                _dataset(sub, key, v, field_unit(f.name))
+                write_dataset(sub, key, v, field_unit(f.name))
         else:
             options = ({"compression": "gzip"} if f.name in NODE_HISTORY.get(cls, ())
                        else {})
-            _dataset(g, f.name, value, field_unit(f.name), **options)
+            write_dataset(g, f.name, value, **options)
 
 
-def _dataset(g: h5py.Group, name: str, value, unit: str | None, **options) -> None:
+def write_dataset(g: h5py.Group, name: str, value, unit: str | None = None,
+                  **options) -> h5py.Dataset:
+    """Dataset ``name`` of ``g`` holding ``value``, with attribute ``unit`` (default:
+    :func:`field_unit` of the name); ``options`` go to ``create_dataset`` (compression)."""
     d = g.create_dataset(name, data=np.asarray(value), **options)
+    unit = unit or field_unit(name)
     if unit is not None:
         d.attrs["unit"] = unit
+    return d
 
 
 def read_record(cls: type, g: Mapping, where: str = ""):

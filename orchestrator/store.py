@@ -45,6 +45,7 @@ from orchestrator.layout import (
     insert_path,
     read_record,
     summary_path,
+    write_dataset,
     write_record,
 )
 
@@ -181,14 +182,14 @@ def create_store(path: str | Path, config_text: str, config_normalised: dict,
                                 dtype=h5py.string_dtype())
         g = f.create_group(INSERT)
         g.attrs["name"] = insert.name
-        g.create_dataset("vertices", data=np.asarray(insert.vertices))
+        write_dataset(g, "vertices", insert.vertices, unit="m")
         g.create_dataset("faces", data=np.asarray(insert.faces))
         g.create_dataset("articular_faces", data=np.asarray(insert.topology.articular_faces))
         g.create_dataset("vertex_compartment",
                          data=np.asarray(insert.topology.vertex_compartment))
         g.create_dataset("articular_nodes", data=np.asarray(insert.articular_nodes))
-        g.create_dataset("node_areas_m2", data=np.asarray(insert.node_areas))
-        g.create_dataset("thickness_m", data=np.asarray(insert.thickness))
+        write_dataset(g, "node_areas_m2", insert.node_areas)
+        write_dataset(g, "thickness_m", insert.thickness)
         f.create_group(ARMS)
 
     if path.exists():
@@ -226,18 +227,16 @@ def append_epoch(path: str | Path, arm: str, record: EpochRecord,
         write_record(c, record.history, node_history=node_history)
         frame, p = pressure_at_peak_load(record.history)
         c.attrs["peak_load_frame"] = frame
-        c.create_dataset("pressure_at_peak_load_Pa", data=p).attrs["unit"] = "Pa"
-        c.create_dataset("max_pressure_Pa", data=np.asarray(record.history.pressure_Pa).max(
-            axis=0)).attrs["unit"] = "Pa"
+        write_dataset(c, "pressure_at_peak_load_Pa", p)
+        write_dataset(c, "max_pressure_Pa", np.asarray(record.history.pressure_Pa).max(axis=0))
         write_record(e.create_group(CONTACT_CYCLE), record.solved_cycle)
         w = e.create_group(WEAR)
         write_record(w, record.damage)
         w.attrs["cumulative_wear_volume_m3"] = record.cumulative_wear_volume_m3
         w.attrs["cumulative_creep_volume_m3"] = record.cumulative_creep_volume_m3
         for name in ("cumulative_wear_depth_m", "cumulative_creep_depth_m"):
-            w.create_dataset(name, data=getattr(record, name)).attrs["unit"] = "m"
-        e.create_group(SURFACE).create_dataset(
-            "vertices", data=np.asarray(record.vertices)).attrs["unit"] = "m"
+            write_dataset(w, name, getattr(record, name))
+        write_dataset(e.create_group(SURFACE), "vertices", record.vertices, unit="m")
         _rewrite_summary(f, f[arm_path(arm)])
 
     _atomic_update(path, write)
