@@ -89,13 +89,14 @@ def test_placed_loading_survives_the_store(tmp_path):
     """The fixed arm re-reads epoch 0's loading: its placements must come back."""
     import h5py
 
-    from orchestrator.store import _write_loading, read_knee_loading
+    from orchestrator.layout import write_record
+    from orchestrator.store import read_knee_loading
 
     s = build_stages(_config(", femoral_alignment: {flexion: 0.01}",
                              ", driver_options: {rig: {}}"))
     loading, _ = s.loads(s.implant)
     with h5py.File(tmp_path / "x.h5", "w") as f:
-        _write_loading(f.create_group("loading"), loading)
+        write_record(f.create_group("loading"), loading)
     with h5py.File(tmp_path / "x.h5", "r") as f:
         g = {k: v[...] for k, v in f["loading"].items()}
         g["@source"] = f["loading"].attrs["source"]
