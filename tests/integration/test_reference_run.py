@@ -7,7 +7,9 @@ reference must be in the new ``results.h5`` under the same path (read with h5py 
 through ``orchestrator.store``, so the stored layout itself is checked) and equal: exactly for
 integers, booleans and strings, and for floats to rtol 1e-9 with an absolute floor of 1e-9 × the
 array's largest magnitude (room for a reordered floating-point sum, far below any physical
-change). Added datasets are allowed; the wall times (``stage_wall_s``) and ``/meta`` (creation
+change). Solver residuals (datasets named ``residual``, [N]) are the final iterate's round-off
+below the solver tolerance, not a result: they agree to 1e-6 N absolute (an equal optimum reached
+by another algorithm, e.g. the recruitment QP, moves them by ~1e-9 N). Added datasets are allowed; the wall times (``stage_wall_s``) and ``/meta`` (creation
 time, config text) are not compared.
 
 Regenerate (only when a change of the numbers or the layout is intended, and say why in the
@@ -27,6 +29,8 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 CONFIG = DATA / "reference_run.yaml"
 REFERENCE = DATA / "reference_run.npz"
 SKIPPED_ATTRS = ("stage_wall_s",)
+#: absolute tolerance of solver-residual datasets [N]
+RESIDUAL_ATOL_N = 1e-6
 
 
 def flatten(results: Path) -> dict[str, np.ndarray]:
@@ -95,6 +99,8 @@ def differences(new: dict[str, np.ndarray], reference: dict[str, np.ndarray]) ->
                             f"{ref.shape}")
         elif ref.dtype.kind == "f":
             floor = 1e-9 * float(np.nanmax(np.abs(ref), initial=0.0))
+            if name.rsplit("/", 1)[-1] == "residual":
+                floor = max(floor, RESIDUAL_ATOL_N)
             bad = ~np.isclose(value, ref, rtol=1e-9, atol=floor, equal_nan=True)
             if bad.any():
                 i = np.flatnonzero(bad)[0]
