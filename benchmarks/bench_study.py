@@ -23,6 +23,7 @@ import h5py
 
 from cosim.core.data_dir import DATA_DIR_ENV
 from orchestrator.config import load_config
+from orchestrator.layout import ARMS, epochs_path
 from orchestrator.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,8 +36,8 @@ def stage_times(results: Path) -> tuple[dict[str, float], int]:
     n = 0
     seen_zero = False
     with h5py.File(results, "r") as f:
-        for arm in f["arms"]:
-            for label, e in f[f"arms/{arm}/epochs"].items():
+        for arm in f[ARMS]:
+            for label, e in f[epochs_path(arm)].items():
                 if label == "000":
                     if seen_zero:
                         continue

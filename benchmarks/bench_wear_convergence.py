@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 
 from orchestrator.config import Arm, parse_config
+from orchestrator.layout import WEAR, epochs_path
 from orchestrator.store import read_summary
 from orchestrator.study import run_study
 
@@ -70,8 +71,8 @@ def run_size(config_path: Path, element_size_m: float, arm: str, settings: list[
         wall = time.perf_counter() - t0
         s = read_summary(results, arm)
         with h5py.File(results, "r") as f:
-            labels = sorted(f[f"arms/{arm}/epochs"])
-            last = f[f"arms/{arm}/epochs/{labels[-1]}/wear"]
+            labels = sorted(f[epochs_path(arm)])
+            last = f[f"{epochs_path(arm)}/{labels[-1]}/{WEAR}"]
             depth = last["cumulative_wear_depth_m"][...]
             n_nodes = len(depth)
     finally:

@@ -39,6 +39,7 @@ from cosim.msk.grand_challenge import GRAND_CHALLENGE_SUBJECTS  # noqa: E402
 from cosim.msk.readers.etibia import read_etibia  # noqa: E402
 from orchestrator.config import parse_config  # noqa: E402
 from orchestrator.insert_maps import draw_insert_map  # noqa: E402
+from orchestrator.layout import epoch_path  # noqa: E402
 from orchestrator.report import ForceUnit, body_weight_N, make_report  # noqa: E402
 from orchestrator.store import completed_epochs, read_meta, read_summary  # noqa: E402
 from orchestrator.study import run_study  # noqa: E402
@@ -62,7 +63,7 @@ def study_text(data_dir: Path, trial: str, quick: bool) -> str:
 
 
 def _epoch(f: h5py.File, arm: str, index: int) -> h5py.Group:
-    return f[f"arms/{arm}/epochs/{index:03d}"]
+    return f[epoch_path(arm, index)]
 
 
 def paper_figure(out: Path, data_dir: Path, trial: str) -> Path:
