@@ -7,10 +7,11 @@ reference must be in the new ``results.h5`` under the same path (read with h5py 
 through ``orchestrator.store``, so the stored layout itself is checked) and equal: exactly for
 integers, booleans and strings, and for floats to rtol 1e-9 with an absolute floor of 1e-9 × the
 array's largest magnitude (room for a reordered floating-point sum, far below any physical
-change). Solver residuals (datasets named ``residual``, [N]) are the final iterate's round-off
-below the solver tolerance, not a result: they agree to 1e-6 N absolute (an equal optimum reached
-by another algorithm, e.g. the recruitment QP, moves them by ~1e-9 N). Added datasets are allowed; the wall times (``stage_wall_s``) and
-``/meta`` (creation time, config text) are not compared.
+change). Solver residuals (datasets named ``residual``, [N]) are the final iterate's
+round-off below the solver tolerance, not a result: they agree to 1e-6 N absolute (an equal
+optimum reached by another algorithm, e.g. the recruitment QP, moves them by ~1e-9 N). Added
+datasets are allowed; the wall times (``stage_wall_s``) and ``/meta`` (creation time, config
+text) are not compared.
 
 Regenerate (only when a change of the numbers or the layout is intended, and say why in the
 commit message that updates the reference)::
