@@ -267,6 +267,10 @@ def _load_source(config: StudyConfig, contact_settings, side: Side) -> LoadSourc
                              f"load.driver_options.{name}")
     if c.source is LoadSource.MSK:
         options.update(femoral_alignment=femoral_alignment, insert_alignment=insert_alignment)
+        restraint = options.pop("soft_tissue", None)  # the contact hand-off's, not msk's
+        if restraint is not None and c.knee is KneeModel.FDK:
+            raise InputError("the FDK knee balances its own ligaments; a soft-tissue restraint "
+                             "applies to the rigid knee", "load.driver_options.soft_tissue")
         if config.subject.model is not None:  # muscles and geometry of the subject's model
             subject_model = subject_model_settings(config.subject.model, side)
             options = {**subject_model, **options}
@@ -279,7 +283,8 @@ def _load_source(config: StudyConfig, contact_settings, side: Side) -> LoadSourc
         def msk_loads(current):
             if fdk_settings is None:
                 cycle = knee_cycle(trial, current, msk_settings)
-                return contact.loading_from_knee_cycle(cycle, current), cycle
+                return contact.loading_from_knee_cycle(cycle, current,
+                                                       soft_tissue=restraint), cycle
             # the FDK's equilibrium is the contact stage's input: evaluated, not solved again
             knee_contact = contact.InsertContact(current, contact_settings)
             result = fdk_trial(trial, current, knee_contact, fdk_settings, msk_settings,

@@ -18,7 +18,8 @@ Boundary conditions (seeds 002-004; DESIGN.md "Knee simulator drivers"):
   alignment error (``femoral_alignment``, ``insert_alignment``: 6-vectors of
   :mod:`cosim.implant.alignment`), and the four-spring soft tissue
   (:func:`stanmore_soft_tissue`). See "Simulator frames" below.
-* **Musculoskeletal cycles** (:func:`loading_from_knee_cycle`): flexion, AP, IE and ML from the
+* **Musculoskeletal cycles** (:func:`loading_from_knee_cycle`): flexion and ML (and AP, IE, or
+  these against soft-tissue springs with ``soft_tissue``) from the
   msk model; the total compressive force and the varus moment of its medial / lateral split.
 
 Sign conventions, and how the ISO quantities become generalised forces on the femur
@@ -595,14 +596,24 @@ def loading_from_csv(path: str | Path, implant: Implant, *, cycle_time_s: float 
                                  insert_alignment=insert_alignment)
 
 
-def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant) -> KneeLoading:
+def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant, *,
+                            soft_tissue: SoftTissue | SoftTissueModel | str | None = None
+                            ) -> KneeLoading:
     """Contact boundary conditions of a musculoskeletal cycle (msk-driven epochs).
 
-    Flexion, anterior, internal and lateral follow ``cycle.pose``; superior and adduction are
-    solved under the total compressive force ``F = F_m + F_l`` (or ``force_total_N`` where the
-    split is zero) acting at the line ``z_F = (F_m z_m + F_l z_l) / (F_m + F_l)`` between the
-    compartment contact centres ``z_m, z_l`` at each frame's pose (:func:`compartment_centres`),
-    which is the varus moment that reproduces the medial / lateral split about those centres.
+    Flexion and lateral follow ``cycle.pose``; superior and adduction are solved under the total
+    compressive force ``F = F_m + F_l`` (or ``force_total_N`` where the split is zero) acting at
+    the line ``z_F = (F_m z_m + F_l z_l) / (F_m + F_l)`` between the compartment contact centres
+    ``z_m, z_l`` at each frame's pose (:func:`compartment_centres`), which is the varus moment
+    that reproduces the medial / lateral split about those centres.
+
+    ``soft_tissue`` None: anterior and internal follow ``cycle.pose`` too (prescribed). A
+    restraint (a :class:`SoftTissue` or a :class:`SoftTissueModel` name, e.g. ``"seed003"``):
+    anterior and internal are solved as well, with no applied AP force or IE torque, against
+    the restraint's springs about the cycle's AP / IE (ISO 14243-1 style), so the femur settles
+    where the (worn) insert's conformity and the springs balance. It needs a cycle whose AP and
+    IE are constant (the rigid knee holds them at the implant's neutral pose); an FDK cycle
+    carries its own ligament equilibrium.
     """
     pose = np.array(cycle.pose, dtype=float)
     fm = np.maximum(np.asarray(cycle.force_medial_N, dtype=float), 0.0)
@@ -618,5 +629,14 @@ def loading_from_knee_cycle(cycle: KneeCycle, implant: Implant) -> KneeLoading:
     gen = np.zeros_like(pose)
     gen[:, ADDUCTION], gen[:, SUPERIOR] = _axial_generalised(pose, total, z_line)
     prescribed = np.array([True, False, True, True, False, True])
-    return KneeLoading(np.asarray(cycle.time_s, dtype=float), pose, prescribed, gen,
+    springs = _soft_tissue(soft_tissue, None)
+    k, dz, q0 = _springs(None, np.zeros(6))
+    if springs is not None:
+        held = pose[:, [INTERNAL, ANTERIOR]]
+        if np.ptp(held, axis=0).max() > 1e-12:
+            raise InputError("a soft-tissue restraint needs a cycle with constant AP and IE "
+                             "(the rigid knee); this one moves them", "soft_tissue")
+        prescribed[[INTERNAL, ANTERIOR]] = False
+        k, dz, q0 = _springs(springs, pose[0])
+    return KneeLoading(np.asarray(cycle.time_s, dtype=float), pose, prescribed, gen, k, dz, q0,
                        source=f"msk:{cycle.source}" if cycle.source else "msk")

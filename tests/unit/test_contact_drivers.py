@@ -6,6 +6,7 @@ import pytest
 from cosim.contact import (
     SOFT_TISSUE_SEED003,
     Activity,
+    SoftTissue,
     activity_loading,
     activity_waveforms,
     axial_load_line,
@@ -22,6 +23,8 @@ from cosim.contact.waveforms import periodic_curve
 from cosim.core.errors import InputError
 from cosim.core.stage_data import KneeCycle
 from cosim.implant import Implant, flat_slab
+from cosim.implant.heightfield import heightfield_prism
+from cosim.implant.insert import LATERAL, MEDIAL, NOT_ARTICULAR, Insert, InsertTopology
 
 H = 0.008
 
@@ -140,6 +143,59 @@ def test_knee_cycle_split_is_reproduced(implant):
     assert out.converged.all() and sum(ticks) == n  # one progress tick per frame
     np.testing.assert_allclose(out.force_total_N, total, rtol=1e-3)
     np.testing.assert_allclose(out.force_medial_N / out.force_total_N, 0.65, atol=0.005)
+
+
+def _two_cups(radius, half_spacing, offset_ap, element_size):
+    """Closed insert whose two compartments are spherical cups of ``radius``, lowest at
+    ``(offset_ap, H, ±half_spacing)``."""
+    x = np.arange(-0.02, 0.02 + element_size / 2, element_size)
+    z = np.arange(-0.035, 0.035 + element_size / 2, element_size)
+    gx, gz = np.meshgrid(x, z, indexing="ij")
+    zc = np.where(gz < 0, -half_spacing, half_spacing)
+    y = H + radius - np.sqrt(radius ** 2 - (gx - offset_ap) ** 2 - (gz - zc) ** 2)
+    v, f, top = heightfield_prism(x, z, y)
+    comp = np.full(len(v), NOT_ARTICULAR, dtype=np.int8)
+    comp[:gx.size] = np.where(v[:gx.size, 2] < 0, MEDIAL, LATERAL)
+    back = np.all(f >= gx.size, axis=1) & np.all(v[f, 1] == 0.0, axis=1)
+    return Insert(v, InsertTopology(f, top, comp, back), name="two_cups")
+
+
+def test_knee_cycle_restraint_settles_femur_into_the_cups():
+    """Two spheres (R_f = 30 mm) in two spherical cups (R_c = 60 mm) whose lowest points lie
+    a = 4 mm anterior of the cycle's AP, under F = 2000 N. Prescribed AP keeps the femur at 0.
+    With an AP spring k = 100 N/mm outside ±w = 1 mm, the femur slides to the x where the cups'
+    restoring force balances the spring (the contact force passes through the cup centres,
+    L = R_c - R_f from the sphere centres): F (a - x) / sqrt(L² - (a - x)²) = k (x - w),
+    x = 2.2013 mm; IE stays at 0 by symmetry."""
+    rc, rf, d, a, k, w, force = 0.06, 0.03, 0.02, 0.004, 1.0e5, 1.0e-3, 2000.0
+    implant = Implant(TwoSpheres(rf, d), _two_cups(rc, d, a, 1e-3),
+                      neutral_pose=(0, 0, 0, 0, H, 0))
+    n = 2
+    total = np.full(n, force)
+    cycle = KneeCycle(np.linspace(0, 1, n), np.tile([0.0, 0.0, 0.0, 0.0, H, 0.0], (n, 1)),
+                      total / 2, total / 2, total, np.zeros(n), source="test")
+    held, _ = solve_cycle(implant, loading_from_knee_cycle(cycle, implant))
+    np.testing.assert_array_equal(held.pose[:, 3], 0.0)
+    load = loading_from_knee_cycle(cycle, implant, soft_tissue=SoftTissue(k, w, 50.0, 0.0))
+    assert list(load.prescribed) == [True, False, False, False, False, True]
+    out, _ = solve_cycle(implant, load)
+    length = rc - rf
+    exact = 2.2013e-3
+    assert force * (a - exact) / np.sqrt(length ** 2 - (a - exact) ** 2) == pytest.approx(
+        k * (exact - w), rel=1e-3)
+    assert out.converged.all()
+    np.testing.assert_allclose(out.pose[:, 3], exact, atol=3e-5)  # 0.3 % of the 2.2 mm
+    np.testing.assert_allclose(out.pose[:, 2], 0.0, atol=1e-5)
+
+
+def test_knee_cycle_restraint_needs_constant_ap_ie(implant):
+    n = 3
+    pose = np.tile([0.0, 0.0, 0.0, 0.0, H, 0.0], (n, 1))
+    pose[:, 3] = [0.0, 1e-3, 0.0]
+    total = np.full(n, 1000.0)
+    cycle = KneeCycle(np.linspace(0, 1, n), pose, total / 2, total / 2, total, np.zeros(n))
+    with pytest.raises(InputError, match="soft_tissue"):
+        loading_from_knee_cycle(cycle, implant, soft_tissue="seed003")
 
 
 def test_activity_loading_source(implant):
