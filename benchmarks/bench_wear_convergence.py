@@ -11,6 +11,10 @@ Each size runs the config's study (default ``configs/demo.yaml``: rigid msk knee
 runs the fixed arm only: with the rigid knee the loads depend on the insert only through the
 compartment centres, so both arms agree to the precision of interest and one is enough.
 ``--set KEY=VALUE`` changes any config key (dotted path, the value read as YAML).
+``--loads-from RESULTS.h5`` (fixed arm only) replays the epoch-0 loading and boundary cycle
+stored by a run of the same config instead of computing them per size: for an FDK study, where
+the knee solve is the cost, only the contact and wear are re-meshed (the FDK's own dependence on
+the insert mesh is then not part of the study).
 
 Printed per size: wall time, number of nodes, and at the end of the schedule the wear volume,
 worn area, maximum linear wear, peak pressure of the last computed cycle (on the surface of the
@@ -21,6 +25,7 @@ difference of each size from the finest.
 """
 
 import argparse
+import dataclasses
 import math
 import shutil
 import sys
@@ -33,7 +38,8 @@ import numpy as np
 import yaml
 
 from orchestrator.config import Arm, parse_config
-from orchestrator.store import read_summary
+from orchestrator.stages import build_stages
+from orchestrator.store import read_epoch_group, read_knee_cycle, read_knee_loading, read_summary
 from orchestrator.study import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,14 +65,28 @@ def study_text(config_path: Path, element_size_m: float, arm: str, settings: lis
     return yaml.safe_dump(tree, sort_keys=False)
 
 
-def run_size(config_path: Path, element_size_m: float, arm: str, settings: list[str]) -> dict:
+def stored_loads(results: Path):
+    """The load source ``loads(implant) -> (KneeLoading, KneeCycle)`` that returns the epoch-0
+    loading and boundary cycle of the fixed arm stored in ``results``."""
+    g = read_epoch_group(results, Arm.FIXED.value, 0)
+    loading, cycle = read_knee_loading(g["loading"]), read_knee_cycle(g["msk"])
+    return lambda implant: (loading, cycle)
+
+
+def run_size(config_path: Path, element_size_m: float, arm: str, settings: list[str],
+             loads_from: Path | None = None) -> dict:
     """Run one study; returns its end-of-schedule quantities and histories."""
     text = study_text(config_path, element_size_m, arm, settings)
     config = parse_config(text, str(config_path), config_path.resolve().parent)
+    stages = None
+    if loads_from is not None:
+        if arm != Arm.FIXED.value:
+            raise SystemExit("--loads-from replays the fixed arm's loads: use --arm fixed")
+        stages = dataclasses.replace(build_stages(config), loads=stored_loads(loads_from))
     out = Path(tempfile.mkdtemp(prefix="cosim_conv_"))
     try:
         t0 = time.perf_counter()
-        results = run_study(config, text, out, progress=False)
+        results = run_study(config, text, out, progress=False, stages=stages)
         wall = time.perf_counter() - t0
         s = read_summary(results, arm)
         with h5py.File(results, "r") as f:
@@ -137,10 +157,12 @@ def main(argv=None) -> int:
     parser.add_argument("--arm", choices=[a.value for a in Arm], default=Arm.FIXED.value)
     parser.add_argument("--set", dest="settings", action="append", default=[],
                         metavar="KEY=VALUE", help="config override, e.g. wear.law=archard")
+    parser.add_argument("--loads-from", type=Path, default=None, metavar="RESULTS_H5",
+                        help="replay the stored epoch-0 loads of this run (fixed arm)")
     args = parser.parse_args(argv)
     rows = []
     for h in args.sizes_mm:
-        r = run_size(Path(args.config), h * 1e-3, args.arm, args.settings)
+        r = run_size(Path(args.config), h * 1e-3, args.arm, args.settings, args.loads_from)
         print(f"{h:g} mm: {r['n_nodes']} nodes, {r['wall_s']:.1f} s, V {r['wear_volume_mm3']:.2f}"
               f" mm3", flush=True)
         rows.append(r)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from cosim import contact, implant, wear
+from cosim.contact.drivers import SoftTissueModel
 from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
@@ -271,6 +272,10 @@ def _load_source(config: StudyConfig, contact_settings, side: Side) -> LoadSourc
         if restraint is not None and c.knee is KneeModel.FDK:
             raise InputError("the FDK knee balances its own ligaments; a soft-tissue restraint "
                              "applies to the rigid knee", "load.driver_options.soft_tissue")
+        names = [m.value for m in SoftTissueModel]
+        if restraint is not None and str(restraint).lower() not in names:
+            raise InputError(f"{restraint!r} is not one of {names}",
+                             "load.driver_options.soft_tissue")
         if config.subject.model is not None:  # muscles and geometry of the subject's model
             subject_model = subject_model_settings(config.subject.model, side)
             options = {**subject_model, **options}

@@ -162,3 +162,17 @@ def test_free_patella_needs_the_fdk_knee_and_a_parametric_implant(tmp_path):
 
     with pytest.raises(InputError, match="free patella needs a parametric implant"):
         _load_source(parse_config(text), None, Side.RIGHT)
+
+
+def test_msk_soft_tissue_restraint_is_checked_when_the_stages_are_built():
+    """``load.driver_options.soft_tissue`` belongs to the rigid knee's contact hand-off: a typo
+    and its use with the FDK knee (which balances its own ligaments) fail before any epoch."""
+    from orchestrator.stages import _load_source
+
+    rigid = "load: {source: msk, driver_options: {soft_tissue: %s}}\n"
+    assert callable(_load_source(parse_config(rigid % "stanmore"), None, Side.RIGHT))
+    with pytest.raises(InputError, match="soft_tissue"):
+        _load_source(parse_config(rigid % "stanmor"), None, Side.RIGHT)
+    with pytest.raises(InputError, match="FDK knee balances its own ligaments"):
+        _load_source(parse_config("load: {source: msk, knee: fdk, "
+                                  "driver_options: {soft_tissue: seed003}}\n"), None, Side.RIGHT)
