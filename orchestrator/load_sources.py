@@ -26,6 +26,7 @@ from cosim.contact import (
     InsertContact,
     Iso14243_1Options,
     Iso14243_3Options,
+    SoftTissueModel,
 )
 from cosim.core.errors import InputError
 from cosim.core.stage_data import KneeCycle, KneeLoading
@@ -34,7 +35,7 @@ from cosim.msk.fdk import FdkSettings, equilibrium_loading, fdk_trial
 from cosim.msk.knee_cycle import MskSettings, knee_cycle
 from cosim.msk.trial import GaitTrial
 from orchestrator.config import KneeModel, LoadSource, StudyConfig
-from orchestrator.options import options_from
+from orchestrator.options import enum_member, options_from
 
 __all__ = ["LOAD_SOURCES", "LoadSourceEntry", "LoadSourceFn", "MskLoads", "MskOptions",
            "SimulatorDriver", "SimulatorLoads", "load_options"]
@@ -55,11 +56,14 @@ class SimulatorDriver(Protocol):
 
 @dataclass(frozen=True)
 class MskOptions:
-    """Options of the musculoskeletal source: the model's settings and, for the FDK knee, the
-    FDK solver's (None: the rigid knee)."""
+    """Options of the musculoskeletal source: the model's settings, for the FDK knee the FDK
+    solver's (None: the rigid knee), and the rigid knee's contact hand-off restraint
+    (``load.driver_options.soft_tissue``: AP and IE solved against its springs instead of
+    prescribed, :func:`cosim.contact.loading_from_knee_cycle`)."""
 
     msk: MskSettings
     fdk: FdkSettings | None
+    soft_tissue: SoftTissueModel = SoftTissueModel.NONE
 
 
 @dataclass(frozen=True)
@@ -96,7 +100,8 @@ class MskLoads:
     def __call__(self, implant: Implant) -> tuple[KneeLoading, KneeCycle]:
         if self.options.fdk is None:
             cycle = knee_cycle(self.trial, implant, self.options.msk)
-            return contact.loading_from_knee_cycle(cycle, implant), cycle
+            return contact.loading_from_knee_cycle(
+                cycle, implant, soft_tissue=self.options.soft_tissue), cycle
         knee_contact = InsertContact(implant, self.contact_settings)
         result = fdk_trial(self.trial, implant, knee_contact, self.options.fdk, self.options.msk,
                            patellofemoral=self.patellofemoral)
@@ -136,11 +141,18 @@ def load_options(config: StudyConfig, subject_model: dict | None = None):
     alignment = {"femoral_alignment": femoral, "insert_alignment": insert}
     options_type = LOAD_SOURCES[c.source].options_type
     if c.source is LoadSource.MSK:
+        restraint = SoftTissueModel.NONE
+        if "soft_tissue" in given:  # the contact hand-off's option, not the model's
+            path = "load.driver_options.soft_tissue"
+            restraint = enum_member(SoftTissueModel, given.pop("soft_tissue"), path)
+            if restraint is not SoftTissueModel.NONE and c.knee is KneeModel.FDK:
+                raise InputError("the FDK knee balances its own ligaments; a soft-tissue "
+                                 "restraint applies to the rigid knee", path)
         msk = options_from(options_type, {**(subject_model or {}), **given},
                            "load.driver_options")
         fdk = (options_from(FdkSettings, c.fdk_options, "load.fdk_options")
                if c.knee is KneeModel.FDK else None)
-        return MskOptions(dataclasses.replace(msk, **alignment), fdk)
+        return MskOptions(dataclasses.replace(msk, **alignment), fdk, restraint)
     names = {f.name for f in dataclasses.fields(options_type)}
     if any(any(v) for v in alignment.values()) and not set(_ALIGNMENT) <= names:
         raise InputError(f"load source {c.source.value!r} does not take a component "

@@ -242,3 +242,19 @@ def test_config_values_fill_the_driver_options(tmp_path):
     options = build_stages(parse_config(f"implant: {{element_size_m: 0.005}}\nload: "
                                         f"{{source: csv, csv_path: {table}}}\n")).loads.options
     assert options == CsvOptions(path=table)
+
+
+def test_msk_soft_tissue_restraint_is_checked_when_the_config_is_read():
+    """``load.driver_options.soft_tissue`` belongs to the rigid knee's contact hand-off: it
+    arrives typed, and a typo and its use with the FDK knee (which balances its own ligaments)
+    fail when the config is read."""
+    from cosim.contact import SoftTissueModel
+    from orchestrator.stages import stage_options
+
+    rigid = "load: {source: msk, driver_options: {soft_tissue: %s}}\n"
+    options = stage_options(parse_config(rigid % "stanmore")).load
+    assert options.soft_tissue is SoftTissueModel.STANMORE
+    with pytest.raises(InputError, match="soft_tissue"):
+        parse_config(rigid % "stanmor")
+    with pytest.raises(InputError, match="FDK knee balances its own ligaments"):
+        parse_config("load: {source: msk, knee: fdk, driver_options: {soft_tissue: seed003}}\n")
