@@ -13,7 +13,6 @@ import numpy as np
 
 from cosim.core.errors import InputError, MeshError
 from cosim.core.stage_data import ContactHistory, Damage
-from cosim.core.tolerances import tol
 from cosim.implant.insert import Insert
 from cosim.wear.creep import (
     creep_depth,
@@ -23,6 +22,7 @@ from cosim.wear.creep import (
 )
 from cosim.wear.cross_shear import cross_shear
 from cosim.wear.laws import wear_depth_per_cycle
+from cosim.wear.metrics import worn_area_m2
 from cosim.wear.settings import CreepHardening, WearSettings
 from cosim.wear.sliding import frictional_work, slip_lengths, tangent_components, time_average
 
@@ -126,7 +126,7 @@ def compute_damage(insert: Insert, history: ContactHistory, cycles_start: float,
                                                      thickness, before, f, constants)
     else:
         creep = np.zeros_like(wear)
-    worn_area = float(areas[wear > tol.worn_depth].sum())
+    worn_area = worn_area_m2(wear, areas)
     logger.debug("damage %s cycles %g-%g: wear %.4g mm^3, creep %.4g mm^3", insert.name,
                  cycles_start, cycles_end, wear @ areas * 1e9, creep @ areas * 1e9)
     return Damage(cycles=n_cycles, wear_depth_m=wear, creep_depth_m=creep,
@@ -162,4 +162,4 @@ def accumulated_damage(parts: list[Damage], node_areas_m2) -> Damage:
                   cross_shear=cs, frictional_work_J=work,
                   wear_volume_m3=float(sum(p.wear_volume_m3 for p in parts)),
                   creep_volume_m3=float(sum(p.creep_volume_m3 for p in parts)),
-                  worn_area_m2=float(areas[wear > tol.worn_depth].sum()))
+                  worn_area_m2=worn_area_m2(wear, areas))

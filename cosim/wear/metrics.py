@@ -17,7 +17,7 @@ from cosim.wear.surface import worn as worn_insert
 
 __all__ = ["epoch_summary", "gait_percent", "max_depth_mm", "mean_cross_shear",
            "value_at_gait_percent", "volume_mm3", "wear_metrics", "wear_rate_mm3_per_Mc",
-           "window_max", "worn_area_mm2"]
+           "window_max", "worn_area_m2", "worn_area_mm2"]
 
 Array = NDArray[np.float64]
 
@@ -29,10 +29,15 @@ def mean_cross_shear(cross_shear: Array, frictional_work_J: Array) -> float:
     return float(np.sum(work * cross_shear) / np.sum(work)) if work.sum() > 0 else 0.0
 
 
-def worn_area_mm2(wear_depth_m: Array, node_areas_m2: Array) -> float:
-    """Σ A_i over the nodes whose wear depth exceeds ``tol.worn_depth`` [mm^2]; (k,) each."""
+def worn_area_m2(wear_depth_m: Array, node_areas_m2: Array) -> float:
+    """Σ A_i over the nodes whose wear depth exceeds ``tol.worn_depth`` [m^2]; (k,) each."""
     areas = np.asarray(node_areas_m2)
-    return float(np.sum(areas[np.asarray(wear_depth_m) > tol.worn_depth])) * 1e6
+    return float(np.sum(areas[np.asarray(wear_depth_m) > tol.worn_depth]))
+
+
+def worn_area_mm2(wear_depth_m: Array, node_areas_m2: Array) -> float:
+    """:func:`worn_area_m2` in mm^2."""
+    return worn_area_m2(wear_depth_m, node_areas_m2) * 1e6
 
 
 def volume_mm3(depth_m: Array, node_areas_m2: Array) -> float:
