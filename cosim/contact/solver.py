@@ -64,6 +64,8 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 _SUPERIOR = 4
 _ROTATION = np.array([True, True, True, False, False, False])
+_STIFF = np.array([False, True, False, False, True, False])  # adduction, superior
+_BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
@@ -297,21 +299,33 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
         q[_SUPERIOR] = _seat(implant, q, applied, springs, settings, slip, res, clusters)
         res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
     pressed = sup >= 0 and applied[_SUPERIOR] < 0
+    stiff = free & _STIFF
+    options = replace(_LM, max_iterations=settings.max_iterations)
+    lm = None
+    if pressed and (free & ~_STIFF).any():
+        lm = _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip,
+                            clusters, scale, step_cap, options, (res, r, jac))
+        q_e, res_e, jac_e, _, r_e = lm.value
+        if not lm.converged:  # again on every free DOF, from the better of the two poses
+            if res_e.in_contact and np.max(np.abs(r_e / scale)) < np.max(np.abs(r / scale)):
+                q, res, r, jac = q_e, res_e, r_e, jac_e
+            lm = None
+        else:
+            q, res, r = q_e, res_e, r_e
+    if lm is None:
+        def evaluate(x):
+            trial = q.copy()
+            trial[free] = x
+            res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings,
+                                          slip, clusters)
+            return r_t, (trial, res_t, jac_t)
 
-    def evaluate(x):
-        trial = q.copy()
-        trial[free] = x
-        res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings, slip,
-                                      clusters)
-        return r_t, (trial, res_t, jac_t)
-
-    lm = levenberg_marquardt(
-        evaluate, lambda x, r_x, value: value[2], q[free], scale, step_cap,
-        replace(_LM, max_iterations=settings.max_iterations),
-        admissible=(lambda value: value[1].in_contact) if pressed else None,
-        start=(r, (q, res, jac)))
-    q, res, _ = lm.value
-    r, iterations, rs = lm.residual, lm.iterations, lm.residual / scale
+        lm = levenberg_marquardt(
+            evaluate, lambda x, r_x, value: value[2], q[free], scale, step_cap, options,
+            admissible=(lambda value: value[1].in_contact) if pressed else None,
+            start=(r, (q, res, jac)))
+        (q, res, _), r = lm.value, lm.residual
+    iterations, rs = lm.iterations, r / scale
     converged = bool(np.max(np.abs(rs), initial=0.0) <= 1.0)
     if not res.in_contact:
         status = FrameStatus.SEPARATED
@@ -320,6 +334,77 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
     full = np.zeros(6)
     full[free] = r
     return PoseSolution(q, res, status, converged, iterations, full, float(np.linalg.norm(r)))
+
+
+def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, clusters, scale,
+                   step_cap, options, start):
+    """LM on the soft free DOFs with the stiff ones (superior, adduction) eliminated.
+
+    For every trial ``x`` of the soft DOFs, the stiff ones start from the valley tangent
+    ``q_k = q_k0 - J_kk⁻¹ J_ks (x - x0)`` at the last Jacobian's point and are balanced by a
+    damped Newton solve (:func:`_balance_stiff`); the LM sees the soft residual there and the
+    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. Returns the LM result; its ``value`` is
+    ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
+    ks = np.flatnonzero(stiff[free])
+    ss = np.flatnonzero(~stiff[free])
+    soft = free & ~stiff
+    base = {}
+
+    def reduced(q_at, jac):
+        m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
+        base.update(q=q_at, x=q_at[soft].copy(), m=m)
+        return jac[np.ix_(ss, ss)] - jac[np.ix_(ss, ks)] @ m
+
+    def balanced(q_t):
+        return _balance_stiff(implant, q_t, free, stiff, ks, applied, springs, settings, slip,
+                              clusters, scale[ks], step_cap[ks])
+
+    res, r, jac = start
+    q, res, r, jac, ok = balanced(q) if len(ks) else (q, res, r, jac, True)
+    j0 = reduced(q, jac)
+
+    def evaluate(x):
+        trial = base["q"].copy()
+        trial[soft] = x
+        trial[stiff] -= base["m"] @ (x - base["x"])
+        q_t, res_t, r_t, jac_t, ok_t = balanced(trial)
+        return r_t[ss], (q_t, res_t, jac_t, ok_t, r_t)
+
+    return levenberg_marquardt(
+        evaluate, lambda x, r_x, value: reduced(value[0], value[2]), q[soft], scale[ss],
+        step_cap[ss], options, jacobian0=j0,
+        admissible=lambda value: value[3] and value[1].in_contact,
+        start=(r[ss], (q, res, jac, ok, r)))
+
+
+def _balance_stiff(implant, q, free, stiff, ks, applied, springs, settings, slip, clusters,
+                   tolerance, step_cap, max_iterations: int = 12):
+    """Newton on the stiff DOFs alone (the others held) until their scaled residuals are
+    below ``_BALANCE_TOLERANCE``, halving a step that does not lower them; returns
+    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs)."""
+    q = q.copy()
+    res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
+    for _ in range(max_iterations):
+        rk = r[ks] / tolerance
+        if not res.in_contact or np.max(np.abs(rk)) <= _BALANCE_TOLERANCE:
+            break
+        step = np.linalg.lstsq(jac[np.ix_(ks, ks)], -r[ks], rcond=1e-12)[0]
+        step /= max(1.0, float(np.max(np.abs(step) / step_cap)))
+        for _ in range(8):
+            trial = q.copy()
+            trial[stiff] += step
+            res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings, slip,
+                                          clusters)
+            rk_t = r_t[ks] / tolerance
+            if res_t.in_contact and rk_t @ rk_t < rk @ rk:
+                break
+            step *= 0.5
+        else:
+            break
+        q, res, r, jac = trial, res_t, r_t, jac_t
+    ok = bool(res.in_contact and np.max(np.abs(r[ks] / tolerance), initial=0.0)
+              <= _BALANCE_TOLERANCE)
+    return q, res, r, jac, ok
 
 
 def _badness(sol: PoseSolution, settings: ContactSettings, free) -> float:
