@@ -138,7 +138,7 @@ class _NearSet:
     can have moved by more than the margin: |Δt| + Σ|Δθ| (ρ + |Δt|), with ρ the largest
     distance of a node from the reference femoral origin (exact culling, see ``near_nodes``)."""
 
-    def __init__(self, implant, clusters, margin: float = 1.5e-3):
+    def __init__(self, implant, clusters, margin: float = 0.5e-3):
         self.implant, self.clusters, self.margin = implant, clusters, margin
         self.ref = None
         self.nodes = None
