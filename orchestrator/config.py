@@ -209,6 +209,16 @@ class ImplantConfig(_Section):
                     "Used by the simulator drivers (relative to the rig's IE axis) and the msk "
                     "model. Default: none (aligned).")
 
+    neutral_pose: dict[str, float] = Field(
+        default_factory=dict,
+        description="The implant's neutral pose (the femur on the insert: spring centres of "
+                    "the simulator drivers, first guess of the pose solves, secondary DOFs of "
+                    "a rigid knee) by DOF name of cosim.core.frames.POSE_DOFS [rad, m], in "
+                    "the right-knee form cosim computes in; the DOFs given replace the "
+                    "implant's own (full extension, touching both compartments), the others "
+                    "are kept. Rotations within +-90 deg, translations within +-0.1 m. "
+                    "Default: none.")
+
     @field_validator("femoral_alignment", "insert_alignment")
     @classmethod
     def _alignment(cls, v):
@@ -218,6 +228,19 @@ class ImplantConfig(_Section):
             raise ValueError(f"unknown DOF name(s) {', '.join(unknown)}; allowed: "
                              f"{', '.join(dofs)}")
         return v  # (finite: checked for every options mapping by _Section)
+
+    @field_validator("neutral_pose")
+    @classmethod
+    def _neutral_pose(cls, v):
+        unknown = sorted(set(v) - set(POSE_DOFS))
+        if unknown:
+            raise ValueError(f"unknown DOF name(s) {', '.join(unknown)}; allowed: "
+                             f"{', '.join(POSE_DOFS)}")
+        for name, value in v.items():
+            limit, unit = (math.pi / 2, "rad") if name in POSE_DOFS[:3] else (0.1, "m")
+            if not abs(value) <= limit:
+                raise ValueError(f"{name}: {value!r} {unit} is outside +-{limit:.4g} {unit}")
+        return v
 
     def alignment_vectors(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(femoral, insert) alignment 6-vectors in POSE_DOFS order [rad, m]."""

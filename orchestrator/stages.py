@@ -21,7 +21,7 @@ from enum import Enum
 from cosim import contact, implant, wear
 from cosim.core.data_dir import find_data_dir
 from cosim.core.errors import InputError
-from cosim.core.frames import Side
+from cosim.core.frames import POSE_DOFS, Side
 from cosim.core.stage_data import KneeCycle, KneeLoading
 from cosim.msk.fdk import FdkSettings, equilibrium_loading, fdk_trial, patellar_geometry
 from cosim.msk.generic_gait import generic_gait
@@ -180,7 +180,8 @@ def _implant(config: StudyConfig):
         design = implant.DESIGNS[c.design]
         if c.design_overrides:
             design = _replaced(design, c.design_overrides, "implant.design_overrides")
-        return implant.build_implant(design, element_size=c.element_size_m, side=side)
+        return _with_neutral_pose(
+            implant.build_implant(design, element_size=c.element_size_m, side=side), c)
     paths = {"femoral_path": c.femoral_path, "insert_path": c.insert_path}
     articular = list(c.articular_paths)
     if c.paths_relative_to == "data_dir":
@@ -200,7 +201,16 @@ def _implant(config: StudyConfig):
                     "insert_transform": c.insert_transform}, "implant")
     if c.knee_side is not None and Side(c.knee_side) is not loaded.side:
         loaded = dataclasses.replace(loaded, side=Side(c.knee_side))  # the mirror-image design
-    return loaded
+    return _with_neutral_pose(loaded, c)
+
+
+def _with_neutral_pose(built, c):
+    """The implant with the DOFs of ``implant.neutral_pose`` replaced (right-knee form)."""
+    if not c.neutral_pose:
+        return built
+    pose = [c.neutral_pose.get(dof, value) for dof, value in zip(POSE_DOFS, built.neutral_pose,
+                                                                   strict=True)]
+    return dataclasses.replace(built, neutral_pose=tuple(pose))
 
 
 def _trial(config: StudyConfig, side: Side):

@@ -47,3 +47,30 @@ def test_implant_paths_resolve_in_the_data_directory(tmp_path, monkeypatch):
     # the femoral origin is on the posterior axis, (R_d - R_p) u(transition) from the design's
     assert stages.implant.neutral_pose[3] == pytest.approx(
         implant.neutral_pose[3] + implant.femoral.arc_centers[1][0], abs=1e-4)
+
+
+def test_neutral_pose_replaces_the_dofs_given_and_centres_the_springs():
+    """implant.neutral_pose overrides single DOFs of the implant's own neutral pose (the others
+    are kept), and the simulator's spring centres and first guess follow it."""
+    base = build_stages(parse_config("load: {source: iso14243_1, n_frames: 11}")).implant
+    config = parse_config("implant: {neutral_pose: {anterior: 0.002, internal: 0.05}}\n"
+                          "load: {source: iso14243_1, n_frames: 11}")
+    stages = build_stages(config)
+    pose = stages.implant.neutral_pose
+    assert pose[3] == 0.002 and pose[2] == 0.05
+    assert pose[4] == base.neutral_pose[4] and pose[1] == base.neutral_pose[1]
+    from cosim.contact import iso14243_1_loading
+
+    loading = iso14243_1_loading(stages.implant, n_frames=11)
+    assert loading.spring_neutral[3] == pytest.approx(0.002)
+    assert loading.spring_neutral[2] == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("{anterior: 0.2}", r"anterior: 0.2 m is outside \+-0.1 m"),
+    ("{flexion: 2.0}", r"flexion: 2.0 rad is outside \+-1.571 rad"),
+    ("{forward: 0.001}", "unknown DOF name.*forward; allowed: flexion"),
+])
+def test_neutral_pose_is_validated(text, message):
+    with pytest.raises(InputError, match=message):
+        parse_config(f"implant: {{neutral_pose: {text}}}")
