@@ -45,12 +45,11 @@ from cosim.contact.evaluate import (
     ContactResult,
     NodeClusters,
     contact_state,
-    near_nodes,
     node_clusters,
 )
 from cosim.contact.settings import ContactSettings
 from cosim.core.errors import InputError
-from cosim.core.frames import inverse_transform, pose_from_matrices, pose_matrices
+from cosim.core.frames import inverse_transform, pose_from_matrices, pose_matrices, pose_matrix
 from cosim.core.kinematics import slip_vectors
 from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import ContactHistory, KneeCycle, KneeLoading
@@ -65,6 +64,7 @@ Array = NDArray[np.float64]
 _SUPERIOR = 4
 _ROTATION = np.array([True, True, True, False, False, False])
 _STIFF = np.array([False, True, False, False, True, False])  # adduction, superior
+_CLUSTER_SIZE = 2e-3  # [m] x-z cells of the node clusters of the near set
 _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
@@ -134,27 +134,58 @@ class PoseSolution:
 
 
 class _NearSet:
-    """Nodes within ``margin`` of the femur at a reference pose, reused while no femoral point
-    can have moved by more than the margin: |Δt| + Σ|Δθ| (ρ + |Δt|), with ρ the largest
-    distance of a node from the reference femoral origin (exact culling, see ``near_nodes``)."""
+    """The nodes that can touch the femur near a reference pose, for exact culling.
 
-    def __init__(self, implant, clusters, margin: float = 0.5e-3):
-        self.implant, self.clusters, self.margin = implant, clusters, margin
+    At a reference pose, the insert's node clusters get the lower bound ``L_c = d(centre) -
+    radius`` of their members' distances to the femur; the members of the clusters with
+    ``L_c < margin`` get their distances ``d_i`` (both with ``r``, the distance from the femoral
+    origin, of the node or of the cluster's farthest point). At a pose moved by ``Δt`` and
+    rotations ``Δθ`` from it, no femoral-frame point of a node moves by more than
+    ``b = |Δt| + Σ|Δθ| (r + |Δt|)`` and the distance is 1-Lipschitz, so only the members with
+    ``d_i < b_i + slack`` can touch (``slack`` covers the distance grid's interpolation error);
+    they are returned. The reference is renewed when a far cluster could be within ``slack``
+    (``L_c - b_c``). ``gap_bound`` is a lower bound of the distance of every node the last call
+    did not return.
+    """
+
+    def __init__(self, implant, clusters, margin: float = 1.5e-3, slack: float = 2e-5):
+        self.implant, self.clusters, self.margin, self.slack = implant, clusters, margin, slack
         self.ref = None
-        self.nodes = None
-        self.rho = 0.0
+        self.gap_bound = 0.0
+
+    def _renew(self, q: Array) -> None:
+        self.ref = np.array(q, dtype=float)
+        m = pose_matrix(q)
+        rot, t = m[:3, :3], m[:3, 3]
+        c = self.clusters
+        dc = np.asarray(self.implant.femoral.signed_distance((c.centres - t) @ rot)[0], float)
+        lower = dc - c.radius
+        near = lower < self.margin
+        self.far_lower = lower[~near]
+        self.far_r = np.linalg.norm(c.centres[~near] - t, axis=1) + c.radius[~near]
+        self.nodes = c.members(np.flatnonzero(near))
+        p = self.implant.insert.node_positions[self.nodes] - t
+        self.r = np.linalg.norm(p, axis=1)
+        self.d = np.asarray(self.implant.femoral.signed_distance(p @ rot)[0], dtype=float)
+
+    def _moved(self, q: Array) -> tuple[float, float]:
+        return (float(np.linalg.norm(q[3:] - self.ref[3:])),
+                float(np.abs(q[:3] - self.ref[:3]).sum()))
 
     def __call__(self, q: Array) -> NDArray[np.int64]:
-        if self.ref is not None:
-            dt = float(np.linalg.norm(q[3:] - self.ref[3:]))
-            bound = dt + float(np.abs(q[:3] - self.ref[:3]).sum()) * (self.rho + dt)
-            if bound < 0.9 * self.margin:
-                return self.nodes
-        self.ref = np.array(q, dtype=float)
-        self.nodes = near_nodes(self.implant, q, self.margin, self.clusters)
-        x = self.implant.insert.node_positions
-        self.rho = float(np.linalg.norm(x - q[3:], axis=1).max())
-        return self.nodes
+        q = np.asarray(q, dtype=float)
+        if self.ref is None:
+            self._renew(q)
+        dt, dr = self._moved(q)
+        far = (self.far_lower - (dt + dr * (self.far_r + dt))).min(initial=np.inf)
+        if far < self.slack:
+            self._renew(q)
+            dt = dr = 0.0
+            far = self.far_lower.min(initial=np.inf)
+        gap = self.d - (dt + dr * (self.r + dt))
+        keep = gap < self.slack
+        self.gap_bound = float(min(gap[~keep].min(initial=np.inf), far))
+        return self.nodes[keep]
 
 
 class InsertContact:
@@ -170,7 +201,7 @@ class InsertContact:
 
     def __init__(self, implant: Implant, settings: ContactSettings | None = None):
         self.implant, self.settings = implant, settings or ContactSettings()
-        self._near = _NearSet(implant, node_clusters(implant.insert.node_positions))
+        self._near = _NearSet(implant, node_clusters(implant.insert.node_positions, _CLUSTER_SIZE))
 
     def with_jacobian(self, pose: ArrayLike) -> tuple[ContactResult, Array]:
         q = np.asarray(pose, dtype=float)
@@ -228,6 +259,8 @@ def _seat(implant, q, applied, springs, settings, slip, res, clusters=None) -> f
                 trial[_SUPERIOR] = y_hi
                 every = np.arange(implant.insert.n_nodes)
                 gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
+            elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
+                gap = min(gap, clusters.gap_bound)
             if not np.isfinite(gap):
                 return float(q[_SUPERIOR])
             y_hi -= gap
@@ -282,7 +315,7 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
     settings = settings or ContactSettings()
     springs = springs or Springs.none()
     if clusters is None:
-        clusters = node_clusters(implant.insert.node_positions)
+        clusters = node_clusters(implant.insert.node_positions, _CLUSTER_SIZE)
     clusters = _NearSet(implant, clusters)
     q = np.array(pose, dtype=float)
     applied = np.asarray(applied, dtype=float)
@@ -418,7 +451,7 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     the first frame from a tenth of its load), then restarted from the loading's own initial
     guess; the best of the tries is kept."""
     springs = Springs.of(loading)
-    clusters = node_clusters(implant.insert.node_positions)
+    clusters = node_clusters(implant.insert.node_positions, _CLUSTER_SIZE)
     free = ~loading.prescribed
     pose, gen = np.asarray(loading.pose, float), np.asarray(loading.generalised_force, float)
 
