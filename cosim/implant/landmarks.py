@@ -63,6 +63,7 @@ BAND_HALF_WIDTH_M = 1.5e-3         # half width of the sagittal band of the circ
 FLANGE_DIFFERENCE_M = 1.0e-3       # lateral flange higher than medial by at least this
 MAX_CIRCLE_RMS_M = 0.3e-3          # a posterior condyle further from a circle is not recognised
 RADIUS_RANGE_M = (5e-3, 60e-3)     # plausible posterior condyle radii
+MIN_CONDYLE_SPACING_M = 0.02  # [m] between the two condyles' distal crests (45 mm typical)
 MIN_BAND_POINTS = 8
 COMPARTMENT_BAND = (0.25, 0.85)    # dwell points searched this far out, fraction of half width
 DWELL_PATCH_DEPTH_M = 0.05e-3      # a dish flat in one direction: its lowest patch's centre
@@ -266,6 +267,11 @@ def fit_femoral_frame(vertices: ArrayLike, faces: ArrayLike, source: str = "femo
             radii.append(r)
             rms.append(float(np.sqrt(np.mean(res ** 2))))
         centres, radii, rms = np.array(centres), np.array(radii), np.array(rms)
+        spacing = abs(centres[1, 2] - centres[0, 2])
+        if spacing < MIN_CONDYLE_SPACING_M:
+            raise MeshError(f"no two condyles recognised: the distal crests of the halves are "
+                            f"{spacing * 1e3:.1f} mm apart (at least "
+                            f"{MIN_CONDYLE_SPACING_M * 1e3:.0f} mm expected)" + hint, source)
         bad = (rms > MAX_CIRCLE_RMS_M) | (radii < RADIUS_RANGE_M[0]) | (radii > RADIUS_RANGE_M[1])
         if bad.any():
             raise MeshError(f"no circular posterior condyles recognised (radii {radii * 1e3} mm, "

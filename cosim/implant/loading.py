@@ -307,7 +307,11 @@ def load_insert(insert_path: str | Path, units: LengthUnit | str = LengthUnit.M,
                                            articular_min_height)
         where = "automatic detection"
     if not articular.any():
-        raise MeshError(f"no articular faces found ({where})", source)
+        hint = ("check that they are surfaces of this insert, in the same units and frame"
+                if articular_paths else "give articular_paths (the articular surface files) or "
+                "an insert_transform that turns the articular side up (+y)")
+        raise MeshError(f"the articular side cannot be found: no articular faces ({where}); "
+                        f"{hint}", source)
     normals = _face_normals(vertices, faces)
     backside = ~articular & (normals[:, 1] <= -0.5)
     if not backside.any():

@@ -160,3 +160,29 @@ def test_cad_insert_thickness_is_plausible(shared_file):
     thin.__dict__["thickness"] = h
     nodes, reasons = implausible_thickness(thin)
     assert list(nodes) == [5] and "below 1 mm" in reasons[0]
+
+
+def test_bad_files_give_one_error_naming_the_file_and_what_to_pass(tmp_path, parametric):
+    """Through load_implant: a femoral STL without condyles (a ball), a flat insert with fitted
+    frames, an insert without proximal-facing faces above the detection height, and articular
+    surface files that are not on the insert."""
+    export_stl(parametric.femoral, tmp_path / "femur.stl", element_size=1e-3)
+    export_stl(parametric.insert, tmp_path / "insert.stl")
+    trimesh.creation.icosphere(subdivisions=3, radius=0.02).export(tmp_path / "ball.stl")
+    slab = flat_slab(0.05, 0.07, 0.01, 0.002)
+    trimesh.Trimesh(slab.vertices, slab.faces, process=False).export(tmp_path / "slab.stl")
+    trimesh.Trimesh(slab.vertices + [0.0, 0.05, 0.0], slab.faces, process=False).export(
+        tmp_path / "above.stl")  # a surface 50 mm above the insert
+    with pytest.raises(MeshError, match=r"ball\.stl: .*condyle.*femoral_transform"):
+        load_implant(tmp_path / "ball.stl", tmp_path / "insert.stl", frames="fitted", side=None)
+    with pytest.raises(MeshError, match=r"slab\.stl: the articular side cannot be found.*"
+                                        r"insert_transform"):
+        load_implant(tmp_path / "femur.stl", tmp_path / "slab.stl", frames="fitted",
+                     side=Side.RIGHT)
+    with pytest.raises(MeshError, match=r"insert\.stl: the articular side cannot be found.*"
+                                        r"articular_paths.*insert_transform"):
+        load_implant(tmp_path / "femur.stl", tmp_path / "insert.stl", articular_min_height=1.01)
+    with pytest.raises(MeshError, match=r"insert\.stl: the articular side cannot be found.*"
+                                        r"above\.stl.*surfaces of this insert"):
+        load_implant(tmp_path / "femur.stl", tmp_path / "insert.stl",
+                     articular_paths=[tmp_path / "above.stl"])
