@@ -6,7 +6,9 @@ with ``--old``), and DM (fitted frames, grid).
 
     python benchmarks/bench_contact.py [--frames N] [--skip-cad] [--old] [--repeat N]
 
-Prints times (best of ``--repeat``) and ratios; it is a script, not a timed test.
+Prints times (evaluations: best of ``--repeat`` x 10; cycles: CPU time of the first cycle,
+which fills a CAD femur's distance grid, and the best of the later ones, at least one) and
+CPU-time ratios to the parametric pair; it is a script, not a timed test.
 """
 
 import argparse
@@ -44,24 +46,21 @@ def bench(name: str, implant, n_frames: int, repeat: int) -> dict:
     t_jac = best_time(lambda: contact_state(implant, pose, settings, jacobian=True,
                                             clusters=clusters), repeat * 10)
     load = iso14243_1_loading(implant, n_frames=n_frames)
-    out = {}
-
-    def run():
-        out["cycle"] = solve_cycle(implant, load, settings)
-
-    cpu = time.process_time()
-    t_cycle = best_time(run, repeat)
-    cpu = (time.process_time() - cpu) / repeat
-    cycle, _ = out["cycle"]
+    cycles = []  # the first cycle fills a CAD femur's distance grid; later ones reuse it
+    for _ in range(max(repeat, 2)):
+        cpu, wall = time.process_time(), time.perf_counter()
+        cycle, _ = solve_cycle(implant, load, settings)
+        cycles.append((time.process_time() - cpu, time.perf_counter() - wall))
+    cold_cpu, (warm_cpu, warm_wall) = cycles[0][0], min(cycles[1:])
     row = dict(name=name, nodes=implant.insert.n_nodes, eval_ms=t_eval * 1e3,
                eval_culled_ms=t_cull * 1e3, eval_jacobian_ms=t_jac * 1e3, frames=n_frames,
-               cycle_s=t_cycle, cycle_cpu_s=cpu, converged=int(cycle.converged.sum()),
-               max_residual=float(cycle.residual.max()))
+               cold_cpu_s=cold_cpu, warm_cpu_s=warm_cpu, warm_wall_s=warm_wall,
+               converged=int(cycle.converged.sum()), max_residual=float(cycle.residual.max()))
     print(f"{name:<22} nodes {row['nodes']:>6}  eval {row['eval_ms']:7.2f} ms  "
           f"culled {row['eval_culled_ms']:7.2f} ms  +Jacobian {row['eval_jacobian_ms']:7.2f} ms"
-          f"  | {n_frames}-frame ISO 14243-1 cycle {t_cycle:7.2f} s "
-          f"({t_cycle / n_frames * 1e3:6.1f} ms/frame; CPU {cpu:6.2f} s), "
-          f"converged {row['converged']}/{n_frames}")
+          f"  | {n_frames}-frame ISO 14243-1 cycle CPU {cold_cpu:6.2f} s first, "
+          f"{warm_cpu:6.2f} s after (wall {warm_wall:6.2f} s, "
+          f"{warm_cpu / n_frames * 1e3:6.1f} ms/frame), converged {row['converged']}/{n_frames}")
     return row
 
 
@@ -118,9 +117,11 @@ def main() -> None:
             rows.append(bench(name, implant, args.frames, args.repeat))
     a = rows[0]
     for b in rows[1:]:
+        per_frame = b["frames"] / a["frames"]
         print(f"ratio {b['name']} / parametric: eval {b['eval_ms'] / a['eval_ms']:.1f}x, "
-              f"+Jacobian {b['eval_jacobian_ms'] / a['eval_jacobian_ms']:.1f}x, per frame "
-              f"{(b['cycle_s'] / b['frames']) / (a['cycle_s'] / a['frames']):.1f}x")
+              f"+Jacobian {b['eval_jacobian_ms'] / a['eval_jacobian_ms']:.1f}x, cycle CPU "
+              f"{b['warm_cpu_s'] / a['warm_cpu_s'] / per_frame:.1f}x "
+              f"(first cycle {b['cold_cpu_s'] / a['cold_cpu_s'] / per_frame:.1f}x)")
 
 
 if __name__ == "__main__":

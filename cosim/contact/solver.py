@@ -15,6 +15,15 @@ the FDK knee) on the residual scaled by the tolerances (``ContactSettings.force_
 metres need no weights), a step limit per DOF kind and acceptance only of steps that lower the
 residual. A frame is *converged* when every scaled residual is at most 1.
 
+Under a compressive load the contact makes the superior and adduction DOFs orders of magnitude
+stiffer than the others (a JW swing frame at 168 N: 1.5e7 N/m superior against 1.7e5 N/m AP and
+about 20 N m/rad IE), and an LM step on all of them creeps along the curved valley where those
+two stay balanced (50-140 iterations on CAD inserts, some frames never converged). So they are
+eliminated: for every trial of the other free DOFs, a Newton solve on superior and adduction
+alone balances them, starting from the valley's tangent, and the LM works on the others with the
+Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks`` of the Jacobian. A frame that this does not
+converge is solved again by the LM on all free DOFs from the better pose.
+
 **Simulator placements** (seed 004, :class:`~cosim.core.stage_data.KneeLoading`
 ``tray_M_insert`` / ``carriage_M_femoral``): the cycle is then solved in the simulator's frames,
 the pose being that of the femoral carriage frame F (origin on the FE axis) in the tray frame T
@@ -195,8 +204,8 @@ class InsertContact:
     ``contact(pose)`` is :func:`~cosim.contact.evaluate_contact` (frictionless, moment about the
     femoral origin); ``contact.with_jacobian(pose)`` adds the analytic ``dQ/dq`` (6, 6) of the
     generalised force (:func:`~cosim.contact.evaluate.contact_state`). Nodes far from the femur
-    are culled with the insert's node clusters and a near set reused while the femur moves
-    less than its margin: exact culling, the same result as without.
+    are culled with the insert's node clusters and the motion bounds of a near set
+    (``_NearSet``): exact culling, the same result as without.
     """
 
     def __init__(self, implant: Implant, settings: ContactSettings | None = None):
