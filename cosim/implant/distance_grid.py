@@ -99,7 +99,8 @@ class DistanceGrid:
         self._values = np.zeros(tuple(self.shape))  # zeros: pages are allocated when filled
         self._normals = np.zeros((*self.shape, 3), dtype=np.float32)
         self._filled = np.zeros(tuple(n_blocks), dtype=bool)
-        self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)  # 0 ?, 1 smooth, 2 kink
+        # per cell: 0 not classified, 1 smooth, 2 kink; + 2 when its corners prove |d| <= band
+        self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -182,9 +183,12 @@ class DistanceGrid:
             for axis in (1, 2, 3):
                 second = np.diff(nrm, n=2, axis=axis)
                 kink = np.maximum(kink, np.abs(second).reshape(len(nrm), -1).max(axis=1))
-            state[unknown] = np.where(kink <= self.max_normal_kink, 1, 2)
+            corners = self._values.ravel()[node].reshape(-1, 4, 4, 4)[:, 1:3, 1:3, 1:3]
+            core = np.abs(corners).reshape(len(node), -1).min(axis=1) \
+                + np.sqrt(3.0) * self.spacing <= self.band
+            state[unknown] = np.where(kink <= self.max_normal_kink, 1, 2) + 2 * core
             self._cell_state.ravel()[flat[unknown]] = state[unknown]
-        return state == 1
+        return (state == 1) | (state == 3)
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
@@ -199,16 +203,20 @@ class DistanceGrid:
         far = box > self.band
         normal[far] = -gap[far] / box[far, None]
         d[far] = box[far]
-        rest = np.flatnonzero(~far)
+        g = (p - self.origin) / self.spacing
+        cell = np.floor(g).astype(np.int64)
+        in_grid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        cells = np.where(in_grid, (cell[:, 0] * self.shape[1] + cell[:, 1]) * self.shape[2]
+                         + cell[:, 2], 0)
+        # a cell whose corners prove |d| <= band needs no far-field test (it cannot decide)
+        rest = np.flatnonzero(~far & ~(in_grid & (self._cell_state.ravel()[cells] >= 3)))
         lower, upper, grad, covered = self._far_field(p[rest])
         decided = covered & ((lower > self.band) | (upper < -self.band))
         sel = rest[decided]
         d[sel] = np.where(lower[decided] > self.band, lower[decided], upper[decided])
         normal[sel] = grad[decided]
         far[sel] = True
-        g = (p - self.origin) / self.spacing
-        cell = np.floor(g).astype(np.int64)
-        inside = ~far & np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        inside = ~far & in_grid
         idx = np.flatnonzero(inside)
         if len(idx):
             c = cell[idx]
