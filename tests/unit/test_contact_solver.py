@@ -135,3 +135,30 @@ def test_insert_contact_is_evaluate_contact_with_its_jacobian():
         np.testing.assert_allclose(jac, contact_state(implant, pose, ContactSettings(),
                                                       jacobian=True)[1], rtol=1e-12,
                                    atol=1e-12 * np.abs(jac).max())
+
+
+def test_light_load_swing_frame_balances_every_free_dof():
+    """A swing frame (168 N axial, 20 N AP, 16 deg flexion; AP, IE, VV, IS and ML free) on the
+    conforming parametric pair: superior and adduction are eliminated by their Newton balance,
+    the others by the LM; the returned pose is an equilibrium of the independently recomputed
+    generalised forces (contact + springs + loads) within the tolerances, in few iterations."""
+    from cosim.contact import evaluate_contact, iso14243_1_loading
+    from cosim.implant import DESIGNS, build_implant
+
+    implant = build_implant(DESIGNS["cr_conforming"], element_size=1e-3)
+    loading = iso14243_1_loading(implant, n_frames=101)
+    springs = Springs.of(loading)
+    s = ContactSettings()
+    applied = np.array([0.0, 0.9, 0.0, -20.0, -168.0, 0.0])
+    q0 = np.array(implant.neutral_pose)
+    q0[0] = 0.29
+    q0[4] += 1e-3  # start above the insert: seated first
+    sol = solve_pose(implant, q0, loading.prescribed, applied, s, springs)
+    assert sol.status is FrameStatus.CONVERGED and sol.iterations <= 20
+    res = evaluate_contact(implant, sol.pose, s)
+    total = res.generalised_force + spring_force(sol.pose, springs)[0] + applied
+    free = ~loading.prescribed
+    tol = np.where([True, True, True, False, False, False], s.moment_tolerance_Nm,
+                   s.force_tolerance_N)
+    assert np.all(np.abs(total[free]) <= tol[free])
+    assert total[free] == pytest.approx(sol.residual[free], abs=1e-9)
