@@ -15,6 +15,15 @@ the FDK knee) on the residual scaled by the tolerances (``ContactSettings.force_
 metres need no weights), a step limit per DOF kind and acceptance only of steps that lower the
 residual. A frame is *converged* when every scaled residual is at most 1.
 
+Under a compressive load the contact makes the superior and adduction DOFs orders of magnitude
+stiffer than the others (a JW swing frame at 168 N: 1.5e7 N/m superior against 1.7e5 N/m AP and
+about 20 N m/rad IE), and an LM step on all of them creeps along the curved valley where those
+two stay balanced (50-140 iterations on CAD inserts, some frames never converged). So they are
+eliminated: for every trial of the other free DOFs, a Newton solve on superior and adduction
+alone balances them, starting from the valley's tangent, and the LM works on the others with the
+Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks`` of the Jacobian. A frame that this does not
+converge is solved again by the LM on all free DOFs from the better pose.
+
 **Simulator placements** (seed 004, :class:`~cosim.core.stage_data.KneeLoading`
 ``tray_M_insert`` / ``carriage_M_femoral``): the cycle is then solved in the simulator's frames,
 the pose being that of the femoral carriage frame F (origin on the FE axis) in the tray frame T
@@ -45,12 +54,11 @@ from cosim.contact.evaluate import (
     ContactResult,
     NodeClusters,
     contact_state,
-    near_nodes,
     node_clusters,
 )
 from cosim.contact.settings import ContactSettings
 from cosim.core.errors import InputError
-from cosim.core.frames import inverse_transform, pose_from_matrices, pose_matrices
+from cosim.core.frames import inverse_transform, pose_from_matrices, pose_matrices, pose_matrix
 from cosim.core.kinematics import slip_vectors
 from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import ContactHistory, KneeCycle, KneeLoading
@@ -65,6 +73,9 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 _SUPERIOR = 4
 _ROTATION = np.array([True, True, True, False, False, False])
+_STIFF = np.array([False, True, False, False, True, False])  # adduction, superior
+_CLUSTER_SIZE = 2e-3  # [m] x-z cells of the node clusters of the near set
+_BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
@@ -133,27 +144,58 @@ class PoseSolution:
 
 
 class _NearSet:
-    """Nodes within ``margin`` of the femur at a reference pose, reused while no femoral point
-    can have moved by more than the margin: |Δt| + Σ|Δθ| (ρ + |Δt|), with ρ the largest
-    distance of a node from the reference femoral origin (exact culling, see ``near_nodes``)."""
+    """The nodes that can touch the femur near a reference pose, for exact culling.
 
-    def __init__(self, implant, clusters, margin: float = 1.5e-3):
-        self.implant, self.clusters, self.margin = implant, clusters, margin
+    At a reference pose, the insert's node clusters get the lower bound ``L_c = d(centre) -
+    radius`` of their members' distances to the femur; the members of the clusters with
+    ``L_c < margin`` get their distances ``d_i`` (both with ``r``, the distance from the femoral
+    origin, of the node or of the cluster's farthest point). At a pose moved by ``Δt`` and
+    rotations ``Δθ`` from it, no femoral-frame point of a node moves by more than
+    ``b = |Δt| + Σ|Δθ| (r + |Δt|)`` and the distance is 1-Lipschitz, so only the members with
+    ``d_i < b_i + slack`` can touch (``slack`` covers the distance grid's interpolation error);
+    they are returned. The reference is renewed when a far cluster could be within ``slack``
+    (``L_c - b_c``). ``gap_bound`` is a lower bound of the distance of every node the last call
+    did not return.
+    """
+
+    def __init__(self, implant, clusters, margin: float = 1.5e-3, slack: float = 2e-5):
+        self.implant, self.clusters, self.margin, self.slack = implant, clusters, margin, slack
         self.ref = None
-        self.nodes = None
-        self.rho = 0.0
+        self.gap_bound = 0.0
+
+    def _renew(self, q: Array) -> None:
+        self.ref = np.array(q, dtype=float)
+        m = pose_matrix(q)
+        rot, t = m[:3, :3], m[:3, 3]
+        c = self.clusters
+        dc = np.asarray(self.implant.femoral.signed_distance((c.centres - t) @ rot)[0], float)
+        lower = dc - c.radius
+        near = lower < self.margin
+        self.far_lower = lower[~near]
+        self.far_r = np.linalg.norm(c.centres[~near] - t, axis=1) + c.radius[~near]
+        self.nodes = c.members(np.flatnonzero(near))
+        p = self.implant.insert.node_positions[self.nodes] - t
+        self.r = np.linalg.norm(p, axis=1)
+        self.d = np.asarray(self.implant.femoral.signed_distance(p @ rot)[0], dtype=float)
+
+    def _moved(self, q: Array) -> tuple[float, float]:
+        return (float(np.linalg.norm(q[3:] - self.ref[3:])),
+                float(np.abs(q[:3] - self.ref[:3]).sum()))
 
     def __call__(self, q: Array) -> NDArray[np.int64]:
-        if self.ref is not None:
-            dt = float(np.linalg.norm(q[3:] - self.ref[3:]))
-            bound = dt + float(np.abs(q[:3] - self.ref[:3]).sum()) * (self.rho + dt)
-            if bound < 0.9 * self.margin:
-                return self.nodes
-        self.ref = np.array(q, dtype=float)
-        self.nodes = near_nodes(self.implant, q, self.margin, self.clusters)
-        x = self.implant.insert.node_positions
-        self.rho = float(np.linalg.norm(x - q[3:], axis=1).max())
-        return self.nodes
+        q = np.asarray(q, dtype=float)
+        if self.ref is None:
+            self._renew(q)
+        dt, dr = self._moved(q)
+        far = (self.far_lower - (dt + dr * (self.far_r + dt))).min(initial=np.inf)
+        if far < self.slack:
+            self._renew(q)
+            dt = dr = 0.0
+            far = self.far_lower.min(initial=np.inf)
+        gap = self.d - (dt + dr * (self.r + dt))
+        keep = gap < self.slack
+        self.gap_bound = float(min(gap[~keep].min(initial=np.inf), far))
+        return self.nodes[keep]
 
 
 class InsertContact:
@@ -163,13 +205,13 @@ class InsertContact:
     ``contact(pose)`` is :func:`~cosim.contact.evaluate_contact` (frictionless, moment about the
     femoral origin); ``contact.with_jacobian(pose)`` adds the analytic ``dQ/dq`` (6, 6) of the
     generalised force (:func:`~cosim.contact.evaluate.contact_state`). Nodes far from the femur
-    are culled with the insert's node clusters and a near set reused while the femur moves
-    less than its margin: exact culling, the same result as without.
+    are culled with the insert's node clusters and the motion bounds of a near set
+    (``_NearSet``): exact culling, the same result as without.
     """
 
     def __init__(self, implant: Implant, settings: ContactSettings | None = None):
         self.implant, self.settings = implant, settings or ContactSettings()
-        self._near = _NearSet(implant, node_clusters(implant.insert.node_positions))
+        self._near = _NearSet(implant, node_clusters(implant.insert.node_positions, _CLUSTER_SIZE))
 
     def with_jacobian(self, pose: ArrayLike) -> tuple[ContactResult, Array]:
         q = np.asarray(pose, dtype=float)
@@ -227,6 +269,8 @@ def _seat(implant, q, applied, springs, settings, slip, res, clusters=None) -> f
                 trial[_SUPERIOR] = y_hi
                 every = np.arange(implant.insert.n_nodes)
                 gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
+            elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
+                gap = min(gap, clusters.gap_bound)
             if not np.isfinite(gap):
                 return float(q[_SUPERIOR])
             y_hi -= gap
@@ -281,7 +325,7 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
     settings = settings or ContactSettings()
     springs = springs or Springs.none()
     if clusters is None:
-        clusters = node_clusters(implant.insert.node_positions)
+        clusters = node_clusters(implant.insert.node_positions, _CLUSTER_SIZE)
     clusters = _NearSet(implant, clusters)
     q = np.array(pose, dtype=float)
     applied = np.asarray(applied, dtype=float)
@@ -298,21 +342,33 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
         q[_SUPERIOR] = _seat(implant, q, applied, springs, settings, slip, res, clusters)
         res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
     pressed = sup >= 0 and applied[_SUPERIOR] < 0
+    stiff = free & _STIFF
+    options = replace(_LM, max_iterations=settings.max_iterations)
+    lm = None
+    if pressed and (free & ~_STIFF).any():
+        lm = _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip,
+                            clusters, scale, step_cap, options, (res, r, jac))
+        q_e, res_e, jac_e, _, r_e = lm.value
+        if not lm.converged:  # again on every free DOF, from the better of the two poses
+            if res_e.in_contact and np.max(np.abs(r_e / scale)) < np.max(np.abs(r / scale)):
+                q, res, r, jac = q_e, res_e, r_e, jac_e
+            lm = None
+        else:
+            q, res, r = q_e, res_e, r_e
+    if lm is None:
+        def evaluate(x):
+            trial = q.copy()
+            trial[free] = x
+            res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings,
+                                          slip, clusters)
+            return r_t, (trial, res_t, jac_t)
 
-    def evaluate(x):
-        trial = q.copy()
-        trial[free] = x
-        res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings, slip,
-                                      clusters)
-        return r_t, (trial, res_t, jac_t)
-
-    lm = levenberg_marquardt(
-        evaluate, lambda x, r_x, value: value[2], q[free], scale, step_cap,
-        replace(_LM, max_iterations=settings.max_iterations),
-        admissible=(lambda value: value[1].in_contact) if pressed else None,
-        start=(r, (q, res, jac)))
-    q, res, _ = lm.value
-    r, iterations, rs = lm.residual, lm.iterations, lm.residual / scale
+        lm = levenberg_marquardt(
+            evaluate, lambda x, r_x, value: value[2], q[free], scale, step_cap, options,
+            admissible=(lambda value: value[1].in_contact) if pressed else None,
+            start=(r, (q, res, jac)))
+        (q, res, _), r = lm.value, lm.residual
+    iterations, rs = lm.iterations, r / scale
     converged = bool(np.max(np.abs(rs), initial=0.0) <= 1.0)
     if not res.in_contact:
         status = FrameStatus.SEPARATED
@@ -321,6 +377,77 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
     full = np.zeros(6)
     full[free] = r
     return PoseSolution(q, res, status, converged, iterations, full, float(np.linalg.norm(r)))
+
+
+def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, clusters, scale,
+                   step_cap, options, start):
+    """LM on the soft free DOFs with the stiff ones (superior, adduction) eliminated.
+
+    For every trial ``x`` of the soft DOFs, the stiff ones start from the valley tangent
+    ``q_k = q_k0 - J_kk⁻¹ J_ks (x - x0)`` at the last Jacobian's point and are balanced by a
+    damped Newton solve (:func:`_balance_stiff`); the LM sees the soft residual there and the
+    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. Returns the LM result; its ``value`` is
+    ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
+    ks = np.flatnonzero(stiff[free])
+    ss = np.flatnonzero(~stiff[free])
+    soft = free & ~stiff
+    base = {}
+
+    def reduced(q_at, jac):
+        m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
+        base.update(q=q_at, x=q_at[soft].copy(), m=m)
+        return jac[np.ix_(ss, ss)] - jac[np.ix_(ss, ks)] @ m
+
+    def balanced(q_t):
+        return _balance_stiff(implant, q_t, free, stiff, ks, applied, springs, settings, slip,
+                              clusters, scale[ks], step_cap[ks])
+
+    res, r, jac = start
+    q, res, r, jac, ok = balanced(q) if len(ks) else (q, res, r, jac, True)
+    j0 = reduced(q, jac)
+
+    def evaluate(x):
+        trial = base["q"].copy()
+        trial[soft] = x
+        trial[stiff] -= base["m"] @ (x - base["x"])
+        q_t, res_t, r_t, jac_t, ok_t = balanced(trial)
+        return r_t[ss], (q_t, res_t, jac_t, ok_t, r_t)
+
+    return levenberg_marquardt(
+        evaluate, lambda x, r_x, value: reduced(value[0], value[2]), q[soft], scale[ss],
+        step_cap[ss], options, jacobian0=j0,
+        admissible=lambda value: value[3] and value[1].in_contact,
+        start=(r[ss], (q, res, jac, ok, r)))
+
+
+def _balance_stiff(implant, q, free, stiff, ks, applied, springs, settings, slip, clusters,
+                   tolerance, step_cap, max_iterations: int = 12):
+    """Newton on the stiff DOFs alone (the others held) until their scaled residuals are
+    below ``_BALANCE_TOLERANCE``, halving a step that does not lower them; returns
+    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs)."""
+    q = q.copy()
+    res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
+    for _ in range(max_iterations):
+        rk = r[ks] / tolerance
+        if not res.in_contact or np.max(np.abs(rk)) <= _BALANCE_TOLERANCE:
+            break
+        step = np.linalg.lstsq(jac[np.ix_(ks, ks)], -r[ks], rcond=1e-12)[0]
+        step /= max(1.0, float(np.max(np.abs(step) / step_cap)))
+        for _ in range(8):
+            trial = q.copy()
+            trial[stiff] += step
+            res_t, r_t, jac_t = _residual(implant, trial, free, applied, springs, settings, slip,
+                                          clusters)
+            rk_t = r_t[ks] / tolerance
+            if res_t.in_contact and rk_t @ rk_t < rk @ rk:
+                break
+            step *= 0.5
+        else:
+            break
+        q, res, r, jac = trial, res_t, r_t, jac_t
+    ok = bool(res.in_contact and np.max(np.abs(r[ks] / tolerance), initial=0.0)
+              <= _BALANCE_TOLERANCE)
+    return q, res, r, jac, ok
 
 
 def _badness(sol: PoseSolution, settings: ContactSettings, free) -> float:
@@ -334,7 +461,7 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     the first frame from a tenth of its load), then restarted from the loading's own initial
     guess; the best of the tries is kept."""
     springs = Springs.of(loading)
-    clusters = node_clusters(implant.insert.node_positions)
+    clusters = node_clusters(implant.insert.node_positions, _CLUSTER_SIZE)
     free = ~loading.prescribed
     pose, gen = np.asarray(loading.pose, float), np.asarray(loading.generalised_force, float)
 
