@@ -712,15 +712,23 @@ def read_text(path: Path, what: str) -> str:
                          f"offset {exc.start})", str(path)) from None
 
 
-def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+def config_differences(a: dict, b: dict, prefix: str = "",
+                       defaults: dict | None = None) -> list[str]:
     """Dotted paths where two normalised configs differ, with both values, e.g.
-    ``wear.law: 'archard' != 'cross_shear_area'``."""
+    ``wear.law: 'archard' != 'cross_shear_area'``.
+
+    ``defaults``: the normalised default config; a key that ``a`` (a stored config, written
+    before the key existed) lacks is no difference while ``b`` holds its default there.
+    """
     out = []
+    defaults = defaults if isinstance(defaults, dict) else {}
     for key in sorted(set(a) | set(b)):
         path = f"{prefix}{key}"
         va, vb = a.get(key, "<absent>"), b.get(key, "<absent>")
+        if key not in a and key in defaults and vb == defaults[key]:
+            continue
         if isinstance(va, dict) and isinstance(vb, dict):
-            out.extend(config_differences(va, vb, path + "."))
+            out.extend(config_differences(va, vb, path + ".", defaults.get(key)))
         elif va != vb:
             out.append(f"{path}: {va!r} != {vb!r}")
     return out

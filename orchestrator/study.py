@@ -218,7 +218,7 @@ def _check_resume(results: Path, config: StudyConfig, inputs: dict) -> None:
     for key in RESUME_FREE:
         stored.pop(key, None)
         now.pop(key, None)
-    diff = config_differences(stored, now)
+    diff = config_differences(stored, now, defaults=StudyConfig().normalised())
     if diff:
         raise InputError("cannot resume: the config differs from the stored one in\n  "
                          + "\n  ".join(diff) + "\n(stored != given)", str(results))

@@ -76,6 +76,20 @@ def test_config_differences_name_the_dotted_fields():
     assert config_differences(a, a) == []
 
 
+def test_a_key_added_since_the_stored_run_is_no_difference_at_its_default():
+    """A results file written before ``implant.neutral_pose`` existed resumes while the key holds
+    its default, and is refused once it is given another value."""
+    defaults = StudyConfig().normalised()
+    stored = parse_config("seed: 1").normalised()
+    del stored["implant"]["neutral_pose"]
+    now = parse_config("seed: 1").normalised()
+    assert config_differences(stored, now, defaults=defaults) == []
+    assert config_differences(stored, now) == ["implant.neutral_pose: '<absent>' != {}"]
+    moved = parse_config("seed: 1\nimplant: {neutral_pose: {anterior: 0.001}}").normalised()
+    assert config_differences(stored, moved, defaults=defaults) == [
+        "implant.neutral_pose: '<absent>' != {'anterior': 0.001}"]
+
+
 def test_every_field_is_described():
     rows = describe_schema()
     assert len(rows) > 30
