@@ -105,6 +105,15 @@ def _compare(lm, poses, reference, osim_names, suffix, arms_of):
 ARM_COORDINATES = ("hip_flexion", "hip_adduction", "hip_rotation", "ankle_angle")
 
 
+def _cosim_leg(path, side: Side, mass_kg: float):
+    """The subject model ``path`` read, and its muscles on the cosim leg scaled to it."""
+    osim = read_osim(path)
+    settings = subject_model_settings(path, side)
+    d = load_model_description().scaled(mass_kg, None, settings["segment_lengths_m"],
+                                        settings["joint_locations_m"])
+    return osim, build_model(with_osim_muscles(d, osim, side, NEUTRAL), NEUTRAL)
+
+
 def test_gc5_muscle_paths_equal_opensim_over_a_gait_trial(shared_file):
     """GC5.osim's left-leg muscles on the cosim leg, with OpenSim's own wrapping, over 12
     frames of PS ss1's hip, ankle and subtalar motion (knee at 0: the subject's walker knee
@@ -114,11 +123,7 @@ def test_gc5_muscle_paths_equal_opensim_over_a_gait_trial(shared_file):
     shorter than over the shank cylinder alone (its multi-wrap and quadrant handling): lengths
     within 7 mm there."""
     path = shared_file("kneeloads/PS/model/GC5.osim")
-    osim = read_osim(path)
-    settings = subject_model_settings(path, Side.LEFT)
-    d = load_model_description().scaled(75.0, None, settings["segment_lengths_m"],
-                                        settings["joint_locations_m"])
-    lm = build_model(with_osim_muscles(d, osim, Side.LEFT, NEUTRAL), NEUTRAL)
+    osim, lm = _cosim_leg(path, Side.LEFT, 75.0)
     poses = _gait_poses(shared_file)
     reference = _opensim_paths(path, [{f"{k}_l": v for k, v in p.items()} for p in poses],
                                [f"{c}_l" for c in ARM_COORDINATES])
@@ -138,11 +143,7 @@ def test_dm_muscle_paths_equal_opensim_over_a_gait_trial(shared_file, tmp_path):
     path is not) and its moment arms up to 5.3 mm larger. OpenSim runs on a copy without the
     OpenSim-JAM ligament and contact components (no plugin in the PyPI build)."""
     path = shared_file("kneeloads/DM/DM.osim")
-    osim = read_osim(path)
-    settings = subject_model_settings(path, Side.RIGHT)
-    d = load_model_description().scaled(70.0, None, settings["segment_lengths_m"],
-                                        settings["joint_locations_m"])
-    lm = build_model(with_osim_muscles(d, osim, Side.RIGHT, NEUTRAL), NEUTRAL)
+    osim, lm = _cosim_leg(path, Side.RIGHT, 70.0)
     poses = [{k: v for k, v in p.items() if k != "subtalar_angle"}
              for p in _gait_poses(shared_file)]
     dm_name = {"hip_flexion": "hip_flex_r", "hip_adduction": "hip_add_r",
