@@ -59,9 +59,9 @@ def test_neutral_pose_replaces_the_dofs_given_and_centres_the_springs():
     pose = stages.implant.neutral_pose
     assert pose[3] == 0.002 and pose[2] == 0.05
     assert pose[4] == base.neutral_pose[4] and pose[1] == base.neutral_pose[1]
-    from cosim.contact import iso14243_1_loading
+    from cosim.contact import Iso14243_1Options, iso14243_1_loading
 
-    loading = iso14243_1_loading(stages.implant, n_frames=11)
+    loading = iso14243_1_loading(stages.implant, Iso14243_1Options(n_frames=11))
     assert loading.spring_neutral[3] == pytest.approx(0.002)
     assert loading.spring_neutral[2] == pytest.approx(0.05)
 

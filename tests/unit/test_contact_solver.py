@@ -142,11 +142,11 @@ def test_light_load_swing_frame_balances_every_free_dof():
     conforming parametric pair: superior and adduction are eliminated by their Newton balance,
     the others by the LM; the returned pose is an equilibrium of the independently recomputed
     generalised forces (contact + springs + loads) within the tolerances, in few iterations."""
-    from cosim.contact import evaluate_contact, iso14243_1_loading
+    from cosim.contact import Iso14243_1Options, evaluate_contact, iso14243_1_loading
     from cosim.implant import DESIGNS, build_implant
 
     implant = build_implant(DESIGNS["cr_conforming"], element_size=1e-3)
-    loading = iso14243_1_loading(implant, n_frames=101)
+    loading = iso14243_1_loading(implant, Iso14243_1Options(n_frames=101))
     springs = Springs.of(loading)
     s = ContactSettings()
     applied = np.array([0.0, 0.9, 0.0, -20.0, -168.0, 0.0])
