@@ -283,6 +283,14 @@ class SubjectConfig(_Section):
                           "(orchestrator.subject_model). Relative to the config file. Default: "
                           "none (subject.model as it is).")
 
+    static_trial_path: Path | None = Field(
+        None, description="Static marker trial (.trc, lab y up) of the subject: the knee "
+                          "centre's offset from the hip-ankle line of the trial's leg "
+                          "(cosim.msk.alignment.static_alignment; Harrington 2007 hip centres, "
+                          "epicondyle and malleolus midpoints) moves the model's knee "
+                          "(knee_frontal_offset_m, docs/msk.md) unless load.driver_options "
+                          "gives it. Relative to the config file. Default: none (the model's "
+                          "straight leg).")
     ik_model_path: Path | None = Field(
         None, description="OpenSim model .osim with the marker set that marker IK solves "
                           "(opensim with markers_path). Default: subject.model.")
@@ -606,8 +614,9 @@ def _resolve_paths(config: StudyConfig, base: Path) -> StudyConfig:
     implant = c
     subject = config.subject.model_copy(update={
         k: fix(getattr(config.subject, k)) for k in ("data_dir", "model", "scale_setup_path",
-                                                     "ik_model_path", "markers_path", "ik_path",
-                                                     "grf_path", "external_loads_path")})
+                                                     "static_trial_path", "ik_model_path",
+                                                     "markers_path", "ik_path", "grf_path",
+                                                     "external_loads_path")})
     load = config.load.model_copy(update={"csv_path": fix(config.load.csv_path)})
     return config.model_copy(update={"implant": implant, "subject": subject, "load": load})
 

@@ -53,8 +53,8 @@ def input_files(config: StudyConfig) -> tuple[dict[str, Path], Path | None]:
         for k, path in enumerate(config.implant.articular_paths):
             files[f"implant.articular_paths[{k}]"] = path
     if config.load.source is LoadSource.MSK:
-        for field in ("model", "scale_setup_path", "ik_model_path", "markers_path", "ik_path",
-                      "grf_path", "external_loads_path"):
+        for field in ("model", "scale_setup_path", "static_trial_path", "ik_model_path",
+                      "markers_path", "ik_path", "grf_path", "external_loads_path"):
             if (path := getattr(config.subject, field)) is not None:
                 files[f"subject.{field}"] = path
         setup = config.subject.scale_setup_path

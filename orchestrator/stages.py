@@ -27,11 +27,13 @@ from cosim.core.frames import POSE_DOFS, Side
 from cosim.core.stage_data import ContactHistory, Damage, KneeCycle, KneeLoading
 from cosim.implant.implant import Implant
 from cosim.implant.insert import Insert
+from cosim.msk.alignment import static_alignment
 from cosim.msk.fdk import patellar_geometry
 from cosim.msk.generic_gait import generic_gait
 from cosim.msk.grand_challenge import load_grand_challenge_trial, load_opensim_trial
 from cosim.msk.marker_trial import MarkerTrialFiles, load_marker_trial
 from cosim.msk.osim_muscles import subject_model_settings
+from cosim.msk.readers.trc import read_trc
 from cosim.wear import WearSettings
 from orchestrator.config import (
     ImplantSource,
@@ -243,12 +245,24 @@ def _patellofemoral(config: StudyConfig, contact_settings):
                              settings=contact_settings)
 
 
+def _knee_frontal_offset(subject, side: Side) -> float:
+    """The knee centre's frontal offset [m] of ``side``'s leg in ``subject.static_trial_path``."""
+    path = subject.static_trial_path
+    if not path.exists():
+        raise InputError("file not found", f"subject.static_trial_path: {path}")
+    return static_alignment(read_trc(path), side).knee_offset_m
+
+
 def _load_source(config: StudyConfig, options: StageOptions, side: Side) -> LoadSourceFn:
     c = config.load
     if c.source is LoadSource.MSK:
-        load = options.load
+        load, subject = options.load, {}
         if config.subject.model is not None:  # the subject model's muscles and geometry
-            load = load_options(config, subject_model_settings(config.subject.model, side))
+            subject = subject_model_settings(config.subject.model, side)
+        if config.subject.static_trial_path is not None:  # the subject's frontal alignment
+            subject["knee_frontal_offset_m"] = _knee_frontal_offset(config.subject, side)
+        if subject:
+            load = load_options(config, subject)
         return MskLoads(load, _trial(config, side), options.contact,
                         _patellofemoral(config, options.contact))
     if c.source is LoadSource.CSV and not c.csv_path.exists():

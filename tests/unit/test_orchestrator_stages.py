@@ -258,3 +258,28 @@ def test_msk_soft_tissue_restraint_is_checked_when_the_config_is_read():
         parse_config(rigid % "stanmor")
     with pytest.raises(InputError, match="FDK knee balances its own ligaments"):
         parse_config("load: {source: msk, knee: fdk, driver_options: {soft_tissue: seed003}}\n")
+
+
+def test_static_trial_moves_the_knee_by_the_subjects_frontal_offset(shared_file, tmp_path):
+    """``subject.static_trial_path``: the msk settings get the knee's frontal offset of the
+    trial's leg (PS's static trial, the instrumented left leg: about 1 cm medial of its
+    hip-ankle line); a value
+    in ``load.driver_options`` wins; a missing trial is named."""
+    from cosim.msk.alignment import static_alignment
+    from cosim.msk.readers.trc import read_trc
+    from orchestrator.stages import _load_source, stage_options
+
+    trc = shared_file("kneeloads/PS/model/Static_for_scaling.trc")
+    expected = static_alignment(read_trc(trc), Side.LEFT).knee_offset_m
+    assert 1e-3 < abs(expected) < 2e-2
+    text = f"subject: {{static_trial_path: {trc}}}\nload: {{source: msk, n_frames: 21%s}}\n"
+    config = parse_config(text % "")
+    loads = _load_source(config, stage_options(config), Side.LEFT)
+    assert loads.options.msk.knee_frontal_offset_m == expected
+    given = parse_config(text % ", driver_options: {knee_frontal_offset_m: 0.004}")
+    assert _load_source(given, stage_options(given),
+                        Side.LEFT).options.msk.knee_frontal_offset_m == 0.004
+    missing = parse_config(f"subject: {{static_trial_path: {tmp_path / 'no.trc'}}}\n"
+                           "load: {source: msk}\n")
+    with pytest.raises(InputError, match="subject.static_trial_path"):
+        _load_source(missing, stage_options(missing), Side.LEFT)
