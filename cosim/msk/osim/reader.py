@@ -810,7 +810,7 @@ def read_osim(path) -> OsimModel:
                 pennation_angle_rad=_num(f, "pennation_angle_at_optimal", src, 0.0),
                 max_contraction_velocity=_num(f, "max_contraction_velocity", src, 10.0),
                 compliant_tendon=f.tag != "RigidTendonMuscle" and _txt(
-                    f, "ignore_tendon_compliance", "false").strip().lower() != "true",
+                    f, "ignore_tendon_compliance", "false").lower() != "true",
                 passive_strain=_passive_strain(f, src))
         elif f.tag == "Blankevoort1991Ligament":
             path_pts, wraps, ranges = _path(f, src, fr)
