@@ -26,6 +26,11 @@ medially (toward -z).
 
 :func:`pose_from_matrices` inverts :func:`pose_matrices`; its adduction is ``asin(R[1, 2])``, so
 poses with |adduction| > 90° (never met in a knee) do not round-trip.
+
+Derivatives in the pose: ``R^T = Rz(-flexion) Rx(adduction) Ry(internal)`` is an Euler ZXY
+product (:func:`euler_zxy_derivatives`, :func:`pose_rotation_derivatives`); a point fixed to the
+tibia seen from a frame fixed to the femur, with its first and second derivatives, is
+:func:`tibial_point_derivatives` (the free patella's tendon origin and its path Hessians).
 """
 
 from enum import Enum
@@ -33,10 +38,17 @@ from enum import Enum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["POSE_DOFS", "Side", "inverse_transform", "mirror_z", "pose_from_matrices",
-           "pose_from_matrix", "pose_matrices", "pose_matrix", "transform_points"]
+__all__ = ["POSE_DOFS", "Side", "euler_zxy_derivatives", "inverse_transform", "mirror_z",
+           "pose_from_matrices", "pose_from_matrix", "pose_matrices", "pose_matrix",
+           "pose_rotation_derivatives", "tibial_point_derivatives", "transform_points"]
 
 POSE_DOFS: tuple[str, ...] = ("flexion", "adduction", "internal", "anterior", "superior", "lateral")
+
+_E = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],  # [e_x]x
+               [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],  # [e_y]x
+               [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])  # [e_z]x
+_E_ZXY = _E[[2, 0, 1]]
+_E_POSE = _E_ZXY * np.array([-1.0, 1.0, 1.0])[:, None, None]  # R^T = Rz(-f) Rx(add) Ry(int)
 
 
 class Side(Enum):
@@ -133,3 +145,104 @@ def mirror_z(points: ArrayLike) -> NDArray[np.float64]:
     p = np.array(points, dtype=float, copy=True)
     p[..., 2] *= -1.0
     return p
+
+
+def _exp_product_derivatives(generators: NDArray, angles: ArrayLike,
+                             second: bool) -> tuple[NDArray, ...]:
+    """``M = exp(a0 G0) exp(a1 G1) exp(a2 G2)`` of unit skew generators ``G`` (3, 3, 3) and its
+    derivatives in the angles (..., 3): each factor ``F = I + sin a G + (1 - cos a) G^2`` has
+    ``F' = G F`` and ``F'' = G^2 F``."""
+    a = np.asarray(angles, dtype=float)[..., None, None]
+    g2 = generators @ generators
+    f = np.eye(3) + np.sin(a) * generators + (1.0 - np.cos(a)) * g2  # (..., 3 factors, 3, 3)
+    f0, f1, f2 = f[..., 0, :, :], f[..., 1, :, :], f[..., 2, :, :]
+    f12 = f1 @ f2
+    m = f0 @ f12
+    dm = np.empty(f.shape)
+    dm[..., 0, :, :] = generators[0] @ m
+    dm[..., 1, :, :] = f0 @ (generators[1] @ f12)
+    dm[..., 2, :, :] = m @ generators[2]  # G2 commutes with F2
+    if not second:
+        return m, dm
+    df = generators @ f
+    d2f = g2 @ f
+    d2m = np.empty(f.shape[:-3] + (3, 3, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            h = [f0, f1, f2]
+            if i == j:
+                h[i] = d2f[..., i, :, :]
+            else:
+                h[i], h[j] = df[..., i, :, :], df[..., j, :, :]
+            d2m[..., i, j, :, :] = d2m[..., j, i, :, :] = h[0] @ h[1] @ h[2]
+    return m, dm, d2m
+
+
+def euler_zxy_derivatives(angles: ArrayLike, second: bool = True) -> tuple[NDArray, ...]:
+    """``M = Rz(a0) Rx(a1) Ry(a2)`` and its first and second derivatives in the angles [rad].
+
+    ``angles`` (..., 3) gives ``M`` (..., 3, 3), ``dM`` (..., 3, 3, 3) with
+    ``dM[..., i, :, :] = dM/da_i`` and, with ``second``, ``d2M`` (..., 3, 3, 3, 3) with
+    ``d2M[..., i, j, :, :]``; each factor ``F = exp(a E) = I + sin a E + (1 - cos a) E^2``
+    (``E = [e]x`` of its axis) has ``F' = E F`` and ``F'' = E^2 F``.
+    """
+    return _exp_product_derivatives(_E_ZXY, angles, second)
+
+
+def pose_rotation_derivatives(poses: ArrayLike, second: bool = True) -> tuple[NDArray, ...]:
+    """``R^T`` of :func:`pose_matrices` (the insert's axes in the femoral frame) and its first and
+    (with ``second``) second derivatives in the pose angles (flexion, adduction, internal) [rad].
+
+    ``R^T = Rz(-flexion) Rx(adduction) Ry(internal)``: the product of :func:`euler_zxy_derivatives`
+    with the generators ``(-[e_z]x, [e_x]x, [e_y]x)``. ``poses`` (..., 6) gives (..., 3, 3),
+    (..., 3, 3, 3) and (..., 3, 3, 3, 3), angle axes before the matrix axes.
+    """
+    return _exp_product_derivatives(_E_POSE, np.asarray(poses, dtype=float)[..., :3], second)
+
+
+def tibial_point_derivatives(poses: ArrayLike, points: ArrayLike, knee_m_insert0: ArrayLike,
+                             second: bool = False) -> tuple[NDArray, ...]:
+    """Points fixed to the tibia, seen from a frame fixed to the femur, as functions of the pose.
+
+    ``p = K R^T (x - t) + k``: ``x`` a tibial point (insert frame), ``(R, t)`` the pose's
+    ``insert_M_femur`` (:func:`pose_matrices`), ``(K, k)`` the transform ``knee_m_insert0``
+    (4, 4) from the femoral frame of the pose to the one the points are wanted in (for the
+    model, the femoral knee frame: the insert frame placed in it at the neutral pose). With
+    ``d = x - t``:
+
+    ``dp/da_i = K (dR^T/da_i) d``, ``dp/dt = -K R^T``,
+    ``d2p/da_i da_j = K (d2R^T/da_i da_j) d``, ``d2p/da_i dt = -K dR^T/da_i``, ``d2p/dt2 = 0``
+    (``a`` the pose angles, :func:`pose_rotation_derivatives`).
+
+    Parameters
+    ----------
+    poses : (n, 6) poses (``POSE_DOFS``) [rad, m].
+    points : (n, m, 3) tibial points per pose (insert frame) [m].
+    knee_m_insert0 : (4, 4) transform ``(K, k)`` [-, m].
+    second : also return the second derivatives.
+
+    Returns
+    -------
+    ``p`` (n, m, 3) [m], ``dp/dpose`` (n, m, 3, 6) [m/rad, -] and, with ``second``,
+    ``d2p/dpose2`` (n, m, 3, 6, 6) [m/rad², 1/rad].
+    """
+    poses = np.asarray(poses, dtype=float)
+    km = np.asarray(knee_m_insert0, dtype=float)
+    k_rot = km[:3, :3]
+    rot = pose_rotation_derivatives(poses, second)
+    k_rt = k_rot @ rot[0]  # (n, 3, 3)
+    k_drt = k_rot @ rot[1]  # (n, 3 angles, 3, 3)
+    d = np.asarray(points, dtype=float) - poses[:, None, 3:]
+    n, m = d.shape[:2]
+    jac = np.empty((n, m, 3, 6))
+    jac[..., :3] = np.swapaxes((k_drt[:, None] @ d[:, :, None, :, None])[..., 0], -1, -2)
+    jac[..., 3:] = -k_rt[:, None]
+    p = d @ np.swapaxes(k_rt, -1, -2) + km[:3, 3]
+    if not second:
+        return p, jac
+    hess = np.zeros((n, m, 3, 6, 6))
+    hess[..., :3, :3] = np.einsum("ij,nabjk,nmk->nmiab", k_rot, rot[2], d)
+    cross = -k_drt.transpose(0, 2, 3, 1)[:, None]  # d2p / dt_k da_a: (n, 1, 3, 3 k, 3 a)
+    hess[..., 3:, :3] = cross
+    hess[..., :3, 3:] = np.swapaxes(cross, -1, -2)
+    return p, jac, hess

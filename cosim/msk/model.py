@@ -53,7 +53,12 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from cosim.core.errors import InputError
-from cosim.core.frames import inverse_transform, pose_matrices, pose_matrix
+from cosim.core.frames import (
+    inverse_transform,
+    pose_matrices,
+    pose_matrix,
+    tibial_point_derivatives,
+)
 from cosim.msk.model_description import (
     JointType,
     ModelDescription,
@@ -341,37 +346,6 @@ def _tendon_direction(xi: NDArray) -> tuple[NDArray, NDArray]:
     return w, dw
 
 
-def _pole_pose_jacobian(k_rot: NDArray, pose: NDArray, insert_m_femur: NDArray,
-                        x: NDArray) -> NDArray[np.float64]:
-    """(n, 3, 6) derivative of the tendon origin ``p = K R^T (x - t)`` (femoral knee frame)
-    with respect to the pose at a fixed tibial point ``x`` (n, 3) (insert frame) [m/rad, -].
-
-    With ``R = Ry(g) Rx(b) Rz(f)`` (``f`` flexion, ``b = -adduction``, ``g = -internal``,
-    :func:`cosim.core.frames.pose_matrices`), ``t`` the translations, ``d = x - t`` and
-    ``e_x, e_y, e_z`` the unit axes: ``dp/df = K (R^T d) x e_z``,
-    ``dp/dadduction = K Rz^T (e_x x (Rx^T Ry^T d))``, ``dp/dinternal = K R^T (e_y x d)`` and
-    ``dp/dt = -K R^T``; ``k_rot`` (3, 3) is ``K``'s rotation, ``insert_m_femur`` (n, 4, 4)
-    the poses' ``[R, t]``."""
-    ca, sa = np.cos(pose[:, 0]), np.sin(pose[:, 0])
-    n = len(pose)
-    rz = np.zeros((n, 3, 3))
-    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = ca, -sa, sa, ca, 1.0
-    rt = np.swapaxes(insert_m_femur[:, :3, :3], 1, 2)
-    d = x - insert_m_femur[:, :3, 3]
-    local = np.einsum("nij,nj->ni", rt, d)
-    mid = np.einsum("nij,nj->ni", rz, local)  # Rx^T Ry^T d = Rz R^T d
-    cols = np.zeros((n, 3, 6))
-    cols[:, 0, 0], cols[:, 1, 0] = local[:, 1], -local[:, 0]  # local x e_z
-    ex_mid = np.zeros((n, 3))
-    ex_mid[:, 1], ex_mid[:, 2] = -mid[:, 2], mid[:, 1]  # e_x x mid
-    cols[:, :, 1] = np.einsum("nji,nj->ni", rz, ex_mid)
-    ey_d = np.zeros((n, 3))
-    ey_d[:, 0], ey_d[:, 2] = d[:, 2], -d[:, 0]  # e_y x d
-    cols[:, :, 2] = np.einsum("nij,nj->ni", rt, ey_d)
-    cols[:, :, 3:] = -rt
-    return np.einsum("ij,njk->nik", k_rot, cols)
-
-
 def tendon_patella_q(lm: LowerLimbModel, pose: ArrayLike, xi: ArrayLike,
                      derivatives: bool = False):
     """Patellofemoral coordinates of the free patella (module docstring).
@@ -383,7 +357,7 @@ def tendon_patella_q(lm: LowerLimbModel, pose: ArrayLike, xi: ArrayLike,
     xi : (n, 5) or (5,) tendon angles a, b, patellar flexion from the held track's, tilt,
         rotation [rad].
     derivatives : also return ``dq/dxi`` (n, 6, 5) and ``dq/dpose`` (n, 6, 6), both
-        analytic (:func:`_pole_pose_jacobian`).
+        analytic (:func:`cosim.core.frames.tibial_point_derivatives`).
 
     Returns
     -------
@@ -412,7 +386,7 @@ def tendon_patella_q(lm: LowerLimbModel, pose: ArrayLike, xi: ArrayLike,
     dxi[:, :3, :2] = tendon.length_m * np.einsum("nij,njk->nik", m[:, :3, :3], dw)
     dxi[:, 3:, 2:] = np.eye(3)
     dpose = np.zeros((n, 6, 6))
-    dpose[:, :3, :] = _pole_pose_jacobian(k[:3, :3], pose, insert_m_femur, x)
+    dpose[:, :3, :] = tibial_point_derivatives(pose, x[:, None], k)[1][:, 0]
     dpose[:, 3, 0] = -ratio
     return q, dxi, dpose
 

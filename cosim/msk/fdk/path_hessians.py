@@ -23,74 +23,33 @@ both ends on the patella keep their length.
 import numpy as np
 from numpy.typing import NDArray
 
+from cosim.core.frames import (
+    euler_zxy_derivatives,
+    pose_rotation_derivatives,
+    tibial_point_derivatives,
+)
+
 __all__ = ["euler_zxy_derivatives", "patella_point_hessian", "segment_length_hessian",
            "tibial_point_hessian"]
 
-_E = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],  # [e_x]x
-               [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],  # [e_y]x
-               [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])  # [e_z]x
-_ZXY = (2, 0, 1)
-
-
-def _axis_rotation(axis: int, angle: float) -> NDArray[np.float64]:
-    e = _E[axis]
-    return np.eye(3) + np.sin(angle) * e + (1.0 - np.cos(angle)) * (e @ e)
-
-
-def euler_zxy_derivatives(angles) -> tuple[NDArray, NDArray, NDArray]:
-    """``M = Rz(a0) Rx(a1) Ry(a2)`` and its first and second derivatives in the angles [rad]:
-    (3, 3), (3, 3, 3) with ``dM[i] = dM/da_i`` and (3, 3, 3, 3) with ``d2M[i, j]``; each factor
-    ``F = exp(a E)`` has ``F' = E F``, ``F'' = E^2 F``."""
-    f = [_axis_rotation(ax, a) for ax, a in zip(_ZXY, angles, strict=True)]
-    df = [_E[ax] @ fk for ax, fk in zip(_ZXY, f, strict=True)]
-    d2f = [_E[ax] @ d for ax, d in zip(_ZXY, df, strict=True)]
-    dm = np.empty((3, 3, 3))
-    d2m = np.empty((3, 3, 3, 3))
-    for i in range(3):
-        g = list(f)
-        g[i] = df[i]
-        dm[i] = g[0] @ g[1] @ g[2]
-        for j in range(3):
-            h = list(f)
-            if i == j:
-                h[i] = d2f[i]
-            else:
-                h[i], h[j] = df[i], df[j]
-            d2m[i, j] = h[0] @ h[1] @ h[2]
-    return f[0] @ f[1] @ f[2], dm, d2m
-
-
-def _pose_rotation(pose, knee_m_insert0) -> tuple[NDArray, NDArray, NDArray]:
-    """``K R_tf^T`` (3, 3) and its first (3 angles, 3, 3) and second (3, 3, 3, 3) derivatives
-    in the pose angles; ``R_tf^T = Rz(-flexion) Rx(adduction) Ry(internal)`` is the Euler ZXY
-    product of ``phi = s * angles``, ``s = (-1, 1, 1)``."""
+def _pose_rotation(pose, knee_m_insert0) -> tuple[NDArray, NDArray]:
+    """``K R_tf^T`` (3, 3) and its derivatives in the pose angles (3 angles, 3, 3)
+    (:func:`cosim.core.frames.pose_rotation_derivatives`)."""
     k = np.asarray(knee_m_insert0, dtype=float)[:3, :3]
-    s = np.array([-1.0, 1.0, 1.0])
-    rt, drt, d2rt = euler_zxy_derivatives(s * np.asarray(pose, dtype=float)[:3])
-    kdrt = np.einsum("ij,ajk->aik", k, drt) * s[:, None, None]
-    kd2rt = np.einsum("ij,abjk->abik", k, d2rt) * np.outer(s, s)[:, :, None, None]
-    return k @ rt, kdrt, kd2rt
+    rt, drt, _ = pose_rotation_derivatives(pose)
+    return k @ rt, np.einsum("ij,ajk->aik", k, drt)
 
 
 def tibial_point_hessian(pose, points, knee_m_insert0) -> tuple[NDArray, NDArray, NDArray]:
     """Points fixed to the tibia (insert frame, (m, 3) [m]) in the femoral knee frame,
     ``p = K R_tf^T (x - t_tf) + K_t``, as functions of the pose (6,): positions (m, 3) [m],
     ``dp/dpose`` (m, 3, 6) and ``d2p/dpose2`` (m, 3, 6, 6) (``K``: ``knee_m_insert0`` (4, 4),
-    the insert frame in the femoral knee frame at the neutral pose)."""
-    pose = np.asarray(pose, dtype=float)
-    kt = np.asarray(knee_m_insert0, dtype=float)[:3, 3]
-    k_rt, kdrt, kd2rt = _pose_rotation(pose, knee_m_insert0)
-    d = np.atleast_2d(np.asarray(points, dtype=float)) - pose[3:]
-    m = len(d)
-    jac = np.zeros((m, 3, 6))
-    hess = np.zeros((m, 3, 6, 6))
-    jac[:, :, 0:3] = np.einsum("aij,mj->mia", kdrt, d)
-    jac[:, :, 3:6] = -k_rt
-    hess[:, :, 0:3, 0:3] = np.einsum("abij,mj->miab", kd2rt, d)
-    cross_t = -kdrt.transpose(1, 2, 0)  # d2p / dangle_a dt_k: (3, 3 k, 3 a)
-    hess[:, :, 3:6, 0:3] = cross_t
-    hess[:, :, 0:3, 3:6] = cross_t.transpose(0, 2, 1)
-    return d @ k_rt.T + kt, jac, hess
+    the insert frame in the femoral knee frame at the neutral pose;
+    :func:`cosim.core.frames.tibial_point_derivatives` at one pose)."""
+    p, jac, hess = tibial_point_derivatives(
+        np.asarray(pose, dtype=float)[None], np.atleast_2d(np.asarray(points, dtype=float))[None],
+        knee_m_insert0, second=True)
+    return p[0], jac[0], hess[0]
 
 
 def patella_point_hessian(pose, xi, points, knee_m_insert0, tuberosity_m, length_m,
@@ -112,7 +71,7 @@ def patella_point_hessian(pose, xi, points, knee_m_insert0, tuberosity_m, length
                     [[0.0, 0.0], [0.0, -sb]]])  # (3, 2, 2)
     origin, jac_t, hess_t = tibial_point_hessian(
         pose, np.asarray(tuberosity_m, dtype=float) + length_m * w, knee_m_insert0)
-    k_rt, kdrt, _ = _pose_rotation(pose, knee_m_insert0)
+    k_rt, kdrt = _pose_rotation(pose, knee_m_insert0)
     jac = np.zeros((3, 11))
     hess = np.zeros((3, 11, 11))
     jac[:, :6], hess[:, :6, :6] = jac_t[0], hess_t[0]
