@@ -73,8 +73,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cosim.contact.evaluate import dof_axes, evaluate_contact
-from cosim.contact.settings import ContactSettings
+from cosim.contact.evaluate import dof_axes
 from cosim.contact.waveforms import (
     Activity,
     Waveforms,
@@ -86,6 +85,7 @@ from cosim.core.errors import InputError
 from cosim.core.frames import pose_from_matrix, pose_matrix
 from cosim.core.stage_data import KneeCycle, KneeLoading
 from cosim.implant.alignment import alignment_vector, placed_implant
+from cosim.implant.contact_centres import CONTACT_DEPTH_M, compartment_contact_centres
 from cosim.implant.implant import Implant
 from cosim.implant.insert import LATERAL, MEDIAL
 
@@ -338,42 +338,12 @@ class CsvOptions(ForceControlOptions):
 
 
 def contact_centres_z(implant: Implant, pose: ArrayLike | None = None,
-                        depth_m: float = 2e-5, settings: ContactSettings | None = None) -> Array:
-    """Medial-lateral position z of the medial and lateral contact centres [m], (2,).
-
-    The femur is placed at ``pose`` (default ``implant.neutral_pose``) and moved along y until
-    its deepest point penetrates ``depth_m``; the z of each compartment's centre of pressure is
-    the centre. A compartment that is not touched there falls back to the area-weighted mean z
-    of its lowest nodes (within 0.5 mm of its lowest node: the dwell region).
-    """
-    q = np.array(implant.neutral_pose if pose is None else pose, dtype=float)
-    settings = settings or ContactSettings()
-    res = evaluate_contact(implant, q, settings)
-    for _ in range(3):  # first-order gap estimate: converges in one or two moves
-        if res.in_contact:
-            deepest = float(res.penetration_m.max())
-            if abs(deepest - depth_m) < 0.1 * depth_m:
-                break
-            q[SUPERIOR] += deepest - depth_m
-        elif np.isfinite(res.min_gap_m):
-            q[SUPERIOR] -= res.min_gap_m + depth_m
-        else:
-            break
-        res = evaluate_contact(implant, q, settings)
-    ins = implant.insert
-    x, area, comp = ins.node_positions, ins.node_areas, ins.compartment
-    out = np.zeros(2)
-    for c in (MEDIAL, LATERAL):
-        if np.isfinite(res.centre_of_pressure_m[c, 2]):
-            out[c] = res.centre_of_pressure_m[c, 2]
-            continue
-        sel = comp == c
-        if not sel.any():
-            raise InputError(f"the insert has no {'medial' if c == MEDIAL else 'lateral'} nodes",
-                             ins.name)
-        low = sel & (x[:, 1] <= x[sel, 1].min() + 5e-4)
-        out[c] = area[low] @ x[low, 2] / area[low].sum()
-    return out
+                      depth_m: float = CONTACT_DEPTH_M) -> Array:
+    """Medial-lateral position z of the medial and lateral contact centres [m], (2,): the z of
+    :func:`cosim.implant.contact_centres.compartment_contact_centres` at ``pose`` (default
+    ``implant.neutral_pose``), each compartment pressed ``depth_m`` into its closest node (the
+    centres the rigid knee's split is computed about)."""
+    return compartment_contact_centres(implant, pose, depth_m)[:, 2]
 
 
 def axial_load_line(implant: Implant, medial_offset_m: float | None = None,

@@ -38,8 +38,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from cosim.core.arrays import freeze_arrays
 from cosim.core.errors import InputError
-from cosim.core.frames import inverse_transform, pose_matrix, transform_points
 from cosim.core.stage_data import KneeCycle
+from cosim.implant.contact_centres import CONTACT_DEPTH_M, compartment_contact_centres
 from cosim.implant.insert import LATERAL, MEDIAL
 from cosim.msk.dynamics import FilterSettings, TrialStates, ground_wrench, right_leg_states
 from cosim.msk.model import ACTUATED_COORDINATES, TIBIOFEMORAL_SIGN, LowerLimbModel, build_model
@@ -61,11 +61,6 @@ __all__ = ["CONTACT_DEPTH_M", "MskResult", "MskSettings", "SplitCentres", "analy
            "split_centres", "split_compartments", "volume_weights"]
 
 log = logging.getLogger(__name__)
-
-#: [m] penetration of each condyle of :func:`compartment_contact_centres`: a gait-level contact
-#: (a linear foundation of UHMWPE 8 mm thick reaches ~13 MPa there)
-CONTACT_DEPTH_M = 5e-5
-
 
 class SplitCentres(Enum):
     """The compartment centres the rigid knee splits its joint reaction about."""
@@ -190,35 +185,6 @@ def compartment_centroids(insert) -> NDArray[np.float64]:
         sel = insert.compartment == label
         w = insert.node_areas[sel]
         out[row] = (insert.node_positions[sel] * w[:, None]).sum(0) / w.sum()
-    return out
-
-
-def compartment_contact_centres(implant, depth_m: float = CONTACT_DEPTH_M) -> NDArray[np.float64]:
-    """(2, 3) contact centres of the femoral condyles on the MEDIAL (row 0) and LATERAL (row 1)
-    compartments at the implant's neutral pose [m], insert frame.
-
-    With the femur at ``implant.neutral_pose``, ``g_i`` the signed distance of articular node
-    ``i`` to the femoral surface, each compartment is pressed ``depth_m`` into its closest
-    node: the centre is the mean node position weighted as a linear foundation's pressure,
-
-        c = sum_i w_i x_i / sum_i w_i,     w_i = A_i max(0, depth_m - (g_i - min_c g)),
-
-    (``A_i`` node area [m²]): the centre of pressure of a light, evenly shared contact, the
-    dwell point of a conforming design, the floor's centre of a flat one. Computed on the intact
-    insert: on a worn one the femur at the neutral pose is nearest the scars' rims.
-    """
-    ins = implant.insert
-    x, area, comp = ins.node_positions, ins.node_areas, ins.compartment
-    femur_M_insert = inverse_transform(pose_matrix(np.asarray(implant.neutral_pose, dtype=float)))
-    gap, _ = implant.femoral.signed_distance(transform_points(femur_M_insert, x))
-    out = np.zeros((2, 3))
-    for row, label in ((0, MEDIAL), (1, LATERAL)):
-        sel = comp == label
-        if not sel.any():
-            raise InputError(f"the insert has no {'medial' if row == 0 else 'lateral'} nodes",
-                             ins.name)
-        w = area[sel] * np.maximum(depth_m - (gap[sel] - gap[sel].min()), 0.0)
-        out[row] = w @ x[sel] / w.sum()
     return out
 
 

@@ -180,8 +180,11 @@ def test_knee_cycle_load_line_is_carried_onto_a_worn_insert():
     ``Σ F_c z_c = F z_F``: carried, the contact's resultant lies on the msk line to the solve's
     tolerance (µm), and its medial share is the split's up to the 0.1-0.2 mm between the
     spheres' contact and the centroids. Probed on the worn insert (a cycle without the line),
-    the medial compartment is not touched and its centre falls in the pit: the line moves
-    1 mm medially and the share by 3 points."""
+    each compartment pressed into its own pit (``compartment_contact_centres``) has its centre
+    under its sphere, z = ±d: the line is the split about the spheres' contacts,
+    ``0.65 (-d) + 0.35 d = -0.3 d`` (not the centroids' -6.25 mm), which the contact carries
+    (resultant within µm, share 0.646: the adduction the solve finds shifts both contacts
+    ~0.15 mm)."""
     d = 0.02
     fresh, worn = _pitted_slab(d)
     n = 2
@@ -198,8 +201,9 @@ def test_knee_cycle_load_line_is_carried_onto_a_worn_insert():
     np.testing.assert_allclose(out.force_medial_N / out.force_total_N, 0.65, atol=0.01)
     probed = dataclasses.replace(carried, load_line_z_m=None)
     out_p, history_p = solve_cycle(implant, loading_from_knee_cycle(probed, implant))
-    assert np.all(np.abs(_resultant_z(out_p, history_p) - line) > 5e-4)
-    assert np.all(out_p.force_medial_N / out_p.force_total_N > 0.67)
+    assert np.all(np.abs(line + 0.3 * d) > 2e-4)
+    np.testing.assert_allclose(_resultant_z(out_p, history_p), -0.3 * d, atol=2e-5)
+    np.testing.assert_allclose(out_p.force_medial_N / out_p.force_total_N, 0.65, atol=0.01)
 
 
 def test_knee_cycle_load_line_mirrors_with_the_knee():
