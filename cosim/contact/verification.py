@@ -26,26 +26,45 @@
     ``pi K R delta^2 / t`` for ``delta << t``;
   - on the groove fitted to the model's held track, the symmetric button in the symmetric
     groove gets no lateral force and the force passes through the dome centre.
+* The rigid knee's hand-off (:func:`~cosim.contact.drivers.loading_from_knee_cycle` of a
+  ``KneeCycle`` with its load line ``z_F``): two spheres (R = 30 mm, z = ±20 mm) seated in two
+  spherical cups (R = 60 mm) of an unworn insert, medial shares 0.6 / 0.7 / 0.8 of 800–2400 N
+  about the shared compartment contact centres (:mod:`cosim.implant.contact_centres`: the cups'
+  lowest points), ``z_F = s z_m + (1 - s) z_l``; superior and adduction solved:
+  - the contact's resultant acts on the line: its moment about the femoral origin's x axis is
+    that of the axial force at ``z_F``, ``z_O - M_x / F_y = z_F`` (to the pose solver's
+    tolerance, 5e-3 N m / 800 N = 6 µm at worst);
+  - the knee mirrored in z (insert reflected, line negated) puts the resultant on the mirrored
+    line and keeps the shares;
+  - the contact carries the split's medial share (the split centres are where each
+    compartment's resultant acts), up to the tilt of the conforming cups' forces under the
+    solved adduction (a physical deviation, not a convergence one).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cosim.contact.drivers import four_spring_wrench, stanmore_soft_tissue
+from cosim.contact.drivers import (
+    four_spring_wrench,
+    loading_from_knee_cycle,
+    stanmore_soft_tissue,
+)
 from cosim.contact.evaluate import evaluate_contact
 from cosim.contact.fe.verification import FE_CASES
 from cosim.contact.patellofemoral import evaluate_patellofemoral
 from cosim.contact.settings import ContactLaw, ContactSettings
-from cosim.contact.solver import FrameStatus, solve_pose
+from cosim.contact.solver import FrameStatus, solve_cycle, solve_pose
 from cosim.core.frames import pose_from_matrix, pose_matrix
+from cosim.core.stage_data import KneeCycle
 from cosim.core.verification import CaseResult, check
 from cosim.implant.alignment import placed_implant
+from cosim.implant.contact_centres import compartment_contact_centres
 from cosim.implant.femoral import Sphere
 from cosim.implant.implant import Implant
 from cosim.implant.patella import PatellarButton, fit_trochlea, held_track_centres
-from cosim.implant.slab import flat_slab
+from cosim.implant.slab import flat_slab, spherical_cups
 
 __all__ = ["CASES", "TwoSpheres", "button_cup_force", "contact_radius", "sphere_force_linear",
            "sphere_force_log", "sphere_on_slab"]
@@ -377,6 +396,57 @@ def femoral_axis_offset() -> list[CaseResult]:
     ]
 
 
+def _carried_load_line(mirrored: bool):
+    """The hand-off of a three-frame cycle with its load line on the two-cup insert (module
+    docstring): (line z_F (3,), resultant z (3,), contact medial share (3,), converged)."""
+    d = 0.02
+    insert = spherical_cups(0.06, d, 0.0, H, 1e-3)
+    implant = Implant(TwoSpheres(0.03, d), insert.mirrored() if mirrored else insert,
+                      neutral_pose=(0.0, 0.0, 0.0, 0.0, H, 0.0), name="two-cups")
+    z_m, z_l = compartment_contact_centres(implant)[:, 2]
+    share = np.array([0.6, 0.7, 0.8])
+    total = np.array([800.0, 2000.0, 2400.0])
+    line = share * z_m + (1.0 - share) * z_l
+    n = len(total)
+    cycle = KneeCycle(np.linspace(0.0, 1.0, n), np.tile(implant.neutral_pose, (n, 1)),
+                      share * total, (1.0 - share) * total, total, np.zeros(n),
+                      source="verification", load_line_z_m=line)
+    out, _ = solve_cycle(implant, loading_from_knee_cycle(cycle, implant))
+    resultant = []
+    for q in out.pose:
+        c = evaluate_contact(implant, q, ContactSettings())
+        origin = q[3:]
+        m_o = c.moment_Nm + np.cross(c.moment_point_m - origin, c.force_N)
+        resultant.append(origin[2] - m_o[0] / c.force_N[1])
+    return line, np.array(resultant), out.force_medial_N / out.force_total_N, \
+        bool(out.converged.all())
+
+
+def load_line_hand_off() -> list[CaseResult]:
+    """The rigid knee's load line carried by the contact stage on two cups (module docstring)."""
+    s = ContactSettings()
+    line, z, share, converged = _carried_load_line(False)
+    _, z_l, share_l, converged_l = _carried_load_line(True)
+    bound = s.moment_tolerance_Nm / 800.0  # the solve's stopping bound on the line [m]
+    on_line = check("load line: contact resultant on it (two cups)", "max |z_res - z_F| [m]",
+                    0.0, float(np.abs(z - line).max()), 10 * bound, scale=1.0)
+    return [
+        check("load line: frames converged", "all converged (right, left)", 1.0,
+              float(converged and converged_l), 0.0),
+        replace(on_line, note=f"margin {on_line.margin:.3f}: tolerance 10x the pose solve's "
+                              f"stopping bound {bound:.2e} m"),
+        check("load line: mirrored knee", "max |z_res(L) + z_res(R)| [m]", 0.0,
+              float(np.abs(z_l + z).max()), 1e-9, scale=1.0),
+        check("load line: mirrored knee keeps the shares", "max |share_L - share_R|", 0.0,
+              float(np.abs(share_l - share).max()), 1e-9, scale=1.0),
+        check("split centres: contact share = split share (two cups)",
+              "max |share_contact - share_split|", 0.0,
+              float(np.abs(share - [0.6, 0.7, 0.8]).max()), 0.01, scale=1.0,
+              note="physical, not convergence: the cups' forces tilt with the solved "
+                   "adduction (0.4-2.4 mrad)"),
+    ]
+
+
 CASES = [sphere_linear_convergence, sphere_log_law, pose_solver_balance, parametric_design_split,
          button_in_cup, button_on_plane, button_in_fitted_groove, stanmore_spring_stiffness,
-         femoral_axis_offset, *FE_CASES]
+         femoral_axis_offset, load_line_hand_off, *FE_CASES]
