@@ -40,6 +40,21 @@
    poses and patella coordinates (1e-9).
 7. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
    recruitment with strengths, wrapping).
+8. The rigid knee's load line (:func:`cosim.msk.knee_cycle.load_line_z`): over 200 seeded joint
+   reactions, ``F z_F = M_x(c)`` (the frontal moment about the centres' height) wherever the
+   split is not clipped and ``z_F`` at the loaded centre where it is; the knee mirrored in z
+   (force ``(f_x, f_y, -f_z)``, moment ``(-M_x, -M_y, M_z)``, centres mirrored) keeps the split
+   and negates the line (round-off, 1e-12).
+9. Compliant tendons (:func:`cosim.msk.muscles.hill.fibre_state`): at the bisection's fibre
+   length the passive fibre's force along the line equals the tendon's,
+   ``f_P(l_M) cos(alpha) = f_T((L - l_M cos(alpha)) / l_ts - 1)`` (to the 2^-50 bracket), and
+   where that fibre is not stretched past ``l_opt`` (no passive force, a slack tendon) the
+   compliant muscle's strength and passive force are the rigid-tendon ones.
+10. Periodic filter edges (:attr:`cosim.msk.dynamics.FilterEdges.PERIODIC`): a drifting
+    three-harmonic cycle filtered at 6 Hz equals its exact steady-state response (each harmonic
+    times ``|H|^2`` of the Butterworth design, the drift unchanged) at every frame, and its
+    accelerations by the model's differences (``numpy.gradient`` twice) equal the exact
+    response's at the end frames too; the reflected edges miss them there by a third.
 
 Margins. The residual and path checks of the sweeps depend on how far the solver converged, so
 the sweeps are solved to 1/50 of the FDK's tolerances (:data:`_SOLVE_FRACTION`) and checked
@@ -57,10 +72,30 @@ import pinocchio as pin
 from cosim.core.frames import pose_matrix
 from cosim.core.verification import CaseResult, check
 from cosim.implant.patella import PatellarButton, TrochlearGroove
-from cosim.msk.dynamics import TrialStates, ground_wrench, right_leg_states
-from cosim.msk.knee_cycle import MskSettings, analyse_trial, model_for_trial
+from cosim.msk.dynamics import (
+    FilterEdges,
+    FilterSettings,
+    TrialStates,
+    ground_wrench,
+    low_pass,
+    right_leg_states,
+)
+from cosim.msk.knee_cycle import (
+    MskSettings,
+    analyse_trial,
+    load_line_z,
+    model_for_trial,
+    split_compartments,
+)
 from cosim.msk.model import build_model, with_patellar_tendon
 from cosim.msk.muscles.geometry import muscle_geometry, muscle_joint_forces, muscle_lengths
+from cosim.msk.muscles.hill import (
+    MuscleArchitecture,
+    fibre_state,
+    passive_force_length,
+    rigid_tendon_forces,
+    tendon_force_length,
+)
 from cosim.msk.muscles.verification import MUSCLE_CASES
 from cosim.msk.trials.generic_gait import generic_gait
 
@@ -433,5 +468,112 @@ CASES = [moment_arm_finite_difference, rnea_static_equals_gravity,
          fdk_ligament_energy_gradient, fdk_passive_flexion_sweep, fdk_left_mirrors_right,
          fdk_patella_passive_sweep, fdk_patella_left_mirrors_right]
 
+def _with_margin(row: CaseResult, note: str) -> CaseResult:
+    """The row with ``note`` and its margin (a check whose error is a convergence one)."""
+    return replace(row, note=f"{note}; margin {row.margin:.2g} of the tolerance (aim <= 0.1)")
+
+
+def load_line_frontal_moment() -> list[CaseResult]:
+    """The split's load line carries the frontal moment and mirrors with the knee (item 8)."""
+    rng = np.random.default_rng(7)
+    n = 200
+    centres = np.array([[0.002, 0.008, -0.021], [-0.001, 0.0085, 0.024]])
+    f = np.c_[rng.normal(0, 150, n), -rng.uniform(200, 3000, n), rng.normal(0, 100, n)]
+    m = np.c_[rng.normal(0, 60, n), rng.normal(0, 5, n), rng.normal(0, 20, n)]
+    med, lat, tot = split_compartments(np.c_[f, m], centres)
+    line = load_line_z(med, lat, centres)
+    m_c = m - np.cross([0.0, centres[:, 1].mean(), 0.0], f)
+    inside = (med > 0) & (lat > 0)
+    clipped_at = np.where(lat == 0, centres[0, 2], centres[1, 2])[~inside]
+    flip = np.array([1.0, 1.0, -1.0])
+    med_m, lat_m, _ = split_compartments(np.c_[f * flip, -m * flip], centres * flip)
+    line_m = load_line_z(med_m, lat_m, centres * flip)
+    return [
+        check("msk load line: F z_F = M_x(c) (unclipped)", "max |F z_F - M_x| / max |M_x|", 0.0,
+              float(np.abs(line * tot - m_c[:, 0])[inside].max() / np.abs(m_c[:, 0]).max()),
+              1e-12, scale=1.0, note=f"{int(inside.sum())} of {n} reactions unclipped"),
+        check("msk load line: at the loaded centre (clipped)", "max |z_F - z_c| [m]", 0.0,
+              float(np.abs(line[~inside] - clipped_at).max()), 1e-12, scale=1.0,
+              note=f"{int((~inside).sum())} clipped"),
+        check("msk load line: mirrored knee keeps the split", "max |F_m(L) - F_m(R)| / F", 0.0,
+              float(np.abs(np.c_[med_m - med, lat_m - lat]).max() / tot.max()), 1e-12,
+              scale=1.0),
+        check("msk load line: mirrored knee negates the line", "max |z_F(L) + z_F(R)| [m]", 0.0,
+              float(np.abs(line_m + line).max()), 1e-12, scale=1.0),
+    ]
+
+
+def compliant_tendon_equilibrium() -> list[CaseResult]:
+    """Fibre force = tendon force at the passive equilibrium; a slack tendon = a rigid one
+    (item 9)."""
+    n = 41
+    f0, lopt, lts, alpha = 1000.0, 0.1, 0.25, 0.15
+    length = lts + lopt * np.cos(alpha) * np.linspace(0.7, 1.6, n)  # rigid fibre 0.7-1.6 l_opt
+    one = np.ones(n)
+    compliant = MuscleArchitecture(f0 * one, lopt * one, lts * one, alpha * one, 10.0 * one,
+                                   compliant_tendon=np.ones(n, bool))
+    rigid = MuscleArchitecture(f0 * one, lopt * one, lts * one, alpha * one, 10.0 * one)
+    l_norm, _, cos_a = fibre_state(compliant, length, np.zeros(n))
+    fibre = passive_force_length(l_norm, compliant.curves) * cos_a
+    tendon = tendon_force_length((length - l_norm * lopt * cos_a) / lts - 1.0, compliant.curves)
+    slack = l_norm <= 1.0
+    s_c, p_c = rigid_tendon_forces(compliant, length, np.zeros(n))
+    s_r, p_r = rigid_tendon_forces(rigid, length, np.zeros(n))
+    return [
+        _with_margin(check("msk compliant tendon: fibre force = tendon force",
+                           "max |f_P cos a - f_T| [F0]", 0.0, float(np.abs(fibre - tendon).max()),
+                           1e-9, scale=1.0),
+                     f"passive force up to {fibre.max():.3f} F0; bisection to 2^-50"),
+        check("msk compliant tendon: slack tendon = rigid", "max |force_c - force_r| / F0", 0.0,
+              float(np.abs(np.r_[s_c - s_r, p_c - p_r][np.r_[slack, slack]]).max() / f0), 1e-12,
+              scale=1.0, note=f"{int(slack.sum())} of {n} lengths below l_opt"),
+        check("msk compliant tendon: a stretched tendon lowers the passive force",
+              "p_compliant < p_rigid where stretched", 1.0,
+              float(np.all(p_c[~slack] < p_r[~slack])), 0.0),
+    ]
+
+
+def periodic_filter_edges() -> list[CaseResult]:
+    """Periodic edges give the exact steady-state response and its end accelerations
+    (item 10)."""
+    from scipy.signal import butter, freqz
+
+    n, period = 101, 1.1
+    t = np.linspace(0.0, period, n)
+    fs = (n - 1) / period
+    settings = FilterSettings(edges=FilterEdges.PERIODIC)
+    b, a = butter(settings.order, 2.0 * settings.cutoff_Hz / fs)
+    x = 1.3 * t / period  # a drift, as pelvis_tx
+    exact = x.copy()
+    for k, amp in ((1, 0.5), (2, 0.2), (3, 0.05)):
+        w = 2.0 * np.pi * k / period
+        gain = np.abs(freqz(b, a, worN=[w / fs])[1][0]) ** 2
+        x = x + amp * np.sin(w * t + 0.3 * k)
+        exact = exact + gain * amp * np.sin(w * t + 0.3 * k)
+
+    def acceleration(y):
+        return np.gradient(np.gradient(y, t), t)
+
+    periodic = low_pass(x, t, settings)
+    ends = np.r_[0:2, -2:0]
+    scale = float(np.abs(acceleration(exact)).max())
+    reflected = float(np.abs(acceleration(low_pass(x, t, FilterSettings())) -
+                             acceleration(exact))[ends].max())
+    return [
+        _with_margin(check("msk periodic filter: steady-state response",
+                           "max |x_f - x_exact| [rad]", 0.0,
+                           float(np.abs(periodic - exact).max()), 1e-9, scale=1.0),
+                     "one period of extension: the filter's start transient has decayed"),
+        _with_margin(check("msk periodic filter: end accelerations",
+                           "max |a_f - a_exact| / max |a|", 0.0,
+                           float(np.abs(acceleration(periodic) - acceleration(exact))[ends].max())
+                           / scale, 1e-6, scale=1.0),
+                     f"reflected edges: {reflected / scale:.2f}"),
+    ]
+
+
 # the muscle models' own cases (Hill curves, wrapping) live beside them
 CASES += MUSCLE_CASES  # noqa: E305
+
+# the rigid knee's load line, compliant tendons and periodic filter edges (items 8-10)
+CASES += [load_line_frontal_moment, compliant_tendon_equilibrium, periodic_filter_edges]
