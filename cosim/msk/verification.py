@@ -99,7 +99,7 @@ from cosim.msk.muscles.hill import (
 from cosim.msk.muscles.verification import MUSCLE_CASES
 from cosim.msk.trials.generic_gait import generic_gait
 
-__all__ = ["CASES", "CondyleContact", "GrooveContact", "patellar_tracking_bands"]
+__all__ = ["CASES", "CondyleContact", "GrooveContact", "drifting_cycle", "patellar_tracking_bands"]
 
 @dataclass(frozen=True)
 class CondyleContact:
@@ -533,23 +533,33 @@ def compliant_tendon_equilibrium() -> list[CaseResult]:
     ]
 
 
-def periodic_filter_edges() -> list[CaseResult]:
-    """Periodic edges give the exact steady-state response and its end accelerations
-    (item 10)."""
+def drifting_cycle(n: int = 101, period_s: float = 1.1, settings: FilterSettings | None = None):
+    """One gait-like cycle, frames 0 and n-1 at the same phase: three harmonics (0.5, 0.2,
+    0.05 rad) on a drift of 1.3 per cycle (as pelvis_tx [m]), and its exact zero-lag response
+    to the Butterworth design of ``settings`` (default :class:`FilterSettings`): each harmonic
+    times ``|H(f)|^2`` (filtfilt of a periodic signal in steady state), the drift unchanged.
+    Returns (t, x, exact), (n,) each."""
     from scipy.signal import butter, freqz
 
-    n, period = 101, 1.1
-    t = np.linspace(0.0, period, n)
-    fs = (n - 1) / period
-    settings = FilterSettings(edges=FilterEdges.PERIODIC)
+    settings = settings or FilterSettings()
+    t = np.linspace(0.0, period_s, n)
+    fs = (n - 1) / period_s
     b, a = butter(settings.order, 2.0 * settings.cutoff_Hz / fs)
-    x = 1.3 * t / period  # a drift, as pelvis_tx
+    x = 1.3 * t / period_s
     exact = x.copy()
     for k, amp in ((1, 0.5), (2, 0.2), (3, 0.05)):
-        w = 2.0 * np.pi * k / period
+        w = 2.0 * np.pi * k / period_s
         gain = np.abs(freqz(b, a, worN=[w / fs])[1][0]) ** 2
         x = x + amp * np.sin(w * t + 0.3 * k)
         exact = exact + gain * amp * np.sin(w * t + 0.3 * k)
+    return t, x, exact
+
+
+def periodic_filter_edges() -> list[CaseResult]:
+    """Periodic edges give the exact steady-state response and its end accelerations
+    (item 10)."""
+    settings = FilterSettings(edges=FilterEdges.PERIODIC)
+    t, x, exact = drifting_cycle(settings=settings)
 
     def acceleration(y):
         return np.gradient(np.gradient(y, t), t)

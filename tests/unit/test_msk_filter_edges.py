@@ -2,31 +2,11 @@
 
 import numpy as np
 import pytest
-from scipy.signal import butter, freqz
+from scipy.signal import butter
 
 from cosim.core.errors import InputError
 from cosim.msk.dynamics import FilterEdges, FilterSettings, low_pass
-
-PERIOD_S = 1.1
-HARMONICS = ((1, 0.5), (2, 0.2), (3, 0.05))  # (harmonic, amplitude [rad])
-
-
-def _cycle(n=101):
-    """One gait-like cycle, frames 0 and n-1 at the same phase, with a drift of 1.3 m per cycle
-    (as pelvis_tx), and its exact zero-lag response: every harmonic scaled by |H(f)|^2 of the
-    digital Butterworth design (filtfilt of a periodic signal in steady state), the drift passed
-    unchanged."""
-    t = np.linspace(0.0, PERIOD_S, n)
-    fs = (n - 1) / PERIOD_S
-    b, a = butter(FilterSettings().order, 2.0 * FilterSettings().cutoff_Hz / fs)
-    x = 1.3 * t / PERIOD_S
-    exact = x.copy()
-    for k, amp in HARMONICS:
-        w = 2.0 * np.pi * k / PERIOD_S
-        gain = np.abs(freqz(b, a, worN=[w / fs])[1][0]) ** 2
-        x = x + amp * np.sin(w * t + 0.3 * k)
-        exact = exact + gain * amp * np.sin(w * t + 0.3 * k)
-    return t, x, exact
+from cosim.msk.verification import drifting_cycle
 
 
 def test_periodic_edges_give_the_steady_state_response_at_the_ends():
@@ -35,7 +15,7 @@ def test_periodic_edges_give_the_steady_state_response_at_the_ends():
     frames equal the exact ones (5e-11 rad/s^2 of 48). The reflected (odd) extension errs at
     the ends by orders of magnitude more (2e-2 rad, curvature 23 of 48): its end curvature is
     forced towards zero."""
-    t, x, exact = _cycle()
+    t, x, exact = drifting_cycle()
     periodic = low_pass(x, t, FilterSettings(edges=FilterEdges.PERIODIC))
     reflected = low_pass(x, t, FilterSettings())
     assert np.abs(periodic - exact).max() < 1e-9
@@ -54,7 +34,7 @@ def test_periodic_edges_give_the_steady_state_response_at_the_ends():
 
 def test_periodic_edges_filter_each_column_and_keep_shape():
     """Columns are filtered independently: a (n, 2) record equals its columns filtered alone."""
-    t, x, _ = _cycle()
+    t, x, _ = drifting_cycle()
     settings = FilterSettings(edges=FilterEdges.PERIODIC)
     both = low_pass(np.column_stack([x, -2.0 * x]), t, settings)
     assert both.shape == (len(t), 2)
