@@ -18,7 +18,9 @@ external_rotation_peak_deg  max over stance (0-60 %) of the femoral external rot
                             internal rotation, cosim.core.frames) (fig. 3f)
 mcl_stance_peak_N           max over stance of the summed MCL bundle forces (``MCL*``;     N
                             NaN without ligaments, e.g. the rigid knee) (fig. 4)
-max_contact_pressure_MPa    max nodal pressure over the epoch's cycle (fig. 5)            MPa
+max_contact_pressure_MPa    max nodal pressure at the cycle's frame of peak load, where   MPa
+                            seed 000 fig. 5 shows it (the cycle's max over all frames is
+                            the summary's ``peak_pressure_MPa``)
 mean_contact_area_mm2       contact area averaged over the cycle's frames (fig. 6a)       mm²
 mean_cross_shear            frictional-work-weighted mean cross-shear ratio (fig. 6b)     -
 wear_volume_mm3             cumulative wear volume at the epoch's end (fig. 8a)           mm³
@@ -156,7 +158,7 @@ def _epoch(e: h5py.Group, areas: np.ndarray) -> dict[str, float]:
         "external_rotation_peak_deg": math.degrees(window_max(t, pose[:, INTERNAL], STANCE_PCT)),
         "mcl_stance_peak_N": window_max(t, np.sum(mcl, axis=0), STANCE_PCT) if mcl else math.nan,
         "peak_total_force_N": float(np.max(m["force_total_N"][...])),
-        "max_contact_pressure_MPa": summary["peak_pressure_MPa"],
+        "max_contact_pressure_MPa": float(np.max(c["pressure_at_peak_load_Pa"][...])) * 1e-6,
         **{key: summary[key] for key in ("mean_contact_area_mm2", "mean_cross_shear",
                                          "wear_volume_mm3", "worn_area_mm2")},
         "medial_share_shift_pct": 100.0 * (

@@ -161,7 +161,7 @@ def _fig5(path: Path, arms: list[str], out: Path) -> Path:
 
 def _fig6(results: Path, arms: list[str], rows, out: Path) -> Path:
     per_arm = {arm: epoch_quantities(results, arm) for arm in arms}
-    panels = (("max_contact_pressure_MPa", "maximum contact pressure [MPa]"),
+    panels = (("max_contact_pressure_MPa", "maximum contact pressure at peak load [MPa] (fig. 5)"),
               ("mean_contact_area_mm2", "mean contact area [mm²] (fig. 6a)"),
               ("mean_cross_shear", "mean cross-shear ratio [-] (fig. 6b)"))
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))

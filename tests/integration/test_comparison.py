@@ -4,7 +4,9 @@ slab wears, so coupled wears more and carries the higher peak pressure; the per-
 agree with the store's summary and the report includes the comparison."""
 
 import math
+import shutil
 
+import h5py
 import numpy as np
 import pytest
 from test_orchestrator_loop import CONFIG, analytic_stages
@@ -19,6 +21,7 @@ from orchestrator.comparison import (
 )
 from orchestrator.comparison_figures import write_seed000_figures
 from orchestrator.config import parse_config
+from orchestrator.layout import epoch_path
 from orchestrator.report import make_report
 from orchestrator.store import read_summary
 from orchestrator.study import run_study
@@ -38,13 +41,37 @@ def test_epoch_quantities_agree_with_the_summary(results):
                                    rtol=1e-12)
         np.testing.assert_allclose([r["worn_area_mm2"] for r in q], s["worn_area_mm2"][1:],
                                    rtol=1e-12)
-        np.testing.assert_allclose([r["max_contact_pressure_MPa"] for r in q],
-                                   s["peak_pressure_MPa"][1:], rtol=1e-12)
+        with h5py.File(results, "r") as f:
+            at_peak_load = [float(np.max(f[f"{epoch_path(arm, i)}/contact/"
+                                           "pressure_at_peak_load_Pa"][...])) * 1e-6
+                            for i in range(len(q))]
+        np.testing.assert_allclose([r["max_contact_pressure_MPa"] for r in q], at_peak_load,
+                                   rtol=1e-12)
+        # the sphere's indentation is the same in every frame: the cycle's peak is there too
+        np.testing.assert_allclose(at_peak_load, s["peak_pressure_MPa"][1:], rtol=1e-12)
         np.testing.assert_allclose([r["mean_cross_shear"] for r in q], s["mean_cross_shear"][1:],
                                    rtol=1e-12, atol=1e-15)
         # the sphere slides along x only, in a prescribed pose: no IE, AP range 6 mm
         assert all(r["ap_range_mm"] == pytest.approx(6.0, rel=1e-3) for r in q)
         assert all(r["external_rotation_peak_deg"] == 0.0 for r in q)
+
+
+def test_max_contact_pressure_is_seed000s_at_the_frame_of_peak_load(results, tmp_path):
+    """Seed 000 (§3.2) reads its maximum contact pressure off fig. 5, the pressure at the
+    cycle's maximum load; a higher pressure at a lighter frame (the demo's pre-swing bridge
+    of a worn groove) is the summary's cycle peak, not the comparison's quantity."""
+    copy = tmp_path / "results.h5"
+    shutil.copyfile(results, copy)
+    with h5py.File(copy, "r+") as f:
+        c = f[f"{epoch_path('coupled', 2)}/contact"]
+        light = int(np.argmin(c["force_medial_N"][...] + c["force_lateral_N"][...]))
+        assert light != int(c.attrs["peak_load_frame"])
+        c["peak_pressure_Pa"][light] = 10.0 * np.max(c["peak_pressure_Pa"][...])
+        expected = float(np.max(c["pressure_at_peak_load_Pa"][...])) * 1e-6
+    q = epoch_quantities(copy, "coupled")[2]
+    assert q["max_contact_pressure_MPa"] == pytest.approx(expected, rel=1e-12)
+    assert epoch_quantities(results, "coupled")[2]["max_contact_pressure_MPa"] == q[
+        "max_contact_pressure_MPa"]
 
 
 def test_signs_of_the_analytic_study(results):
