@@ -17,6 +17,16 @@ prescribed DOF, i.e. by the kinematic constraint, not by any tissue: a femur who
 the flank of a groove is pushed towards the groove floor by ``F_x``, and the ratio
 ``|F_x| / F_y`` measures how far the held pose is from where the worn surface alone would put
 it (0 for a femur centred in its groove).
+
+    python benchmarks/bench_wear_surface.py OUT/results.h5 --arm coupled --resolve 8 16
+
+``--resolve`` re-solves the contact cycle of the named epochs (0-based) on their stored
+epoch-start surface under their stored loading (the study's own stages, built from the config
+stored in the file; the data directory from ``COSIM_DATA_DIR`` where the config needs it) and
+prints, at the cycle's frame of peak nodal pressure: the pose and compartment forces, the
+loaded nodes (x, z, pressure, depth, tilt), the frames in which the peak node carries load, and
+its sliding in contact per cycle against the deepest node's: whether the peak sits on a rim or
+wall that few frames touch (a bridged groove) or on the groove's floor.
 """
 
 import argparse
@@ -79,10 +89,59 @@ def epoch_rows(path: Path, arm: str) -> list[dict]:
     return rows
 
 
+def resolved_peak(path: Path, arm: str, index: int, n_nodes: int = 12) -> list[str]:
+    """Lines describing the peak of epoch ``index``'s contact cycle, re-solved (``--resolve``)."""
+    from orchestrator.config import parse_config
+    from orchestrator.layout import LOADING
+    from orchestrator.stages import build_stages
+    from orchestrator.store import read_epoch_group, read_knee_loading, read_meta, read_state
+
+    stages = build_stages(parse_config(read_meta(path)["config_yaml"], str(path), path.parent))
+    insert = stages.implant.insert
+    depth = np.zeros(insert.n_nodes)
+    if index > 0:
+        state = read_state(path, arm, index - 1)
+        insert = insert.with_vertices(state["vertices"])
+        depth = state["cumulative_wear_depth_m"] + state["cumulative_creep_depth_m"]
+    loading = read_knee_loading(read_epoch_group(path, arm, index)[LOADING])
+    cycle, history = stages.solve_cycle(stages.implant.with_insert(insert), loading,
+                                        stages.contact_settings)
+    p = np.asarray(history.pressure_Pa)
+    frame, node = np.unravel_index(int(np.argmax(p)), p.shape)
+    pos, normals = insert.node_positions * 1e3, insert.node_normals
+    tilt = np.degrees(np.arccos(np.clip(normals[:, 1], -1.0, 1.0)))
+    q = cycle.pose[frame]
+    slip = np.linalg.norm(np.asarray(history.slip_m), axis=2) * (p > 0)
+    sliding_mm = slip.sum(axis=0) * 1e3
+    same = insert.compartment == insert.compartment[node]
+    deepest = int(np.argmax(np.where(same, depth, -np.inf)))
+    lines = [f"epoch {index} re-solved: peak {p.max() * 1e-6:.2f} MPa at frame {frame}, node "
+             f"x {pos[node, 0]:.1f} z {pos[node, 2]:.1f} mm; pose: flexion "
+             f"{math.degrees(q[0]):.1f} adduction {math.degrees(q[1]):.2f} internal "
+             f"{math.degrees(q[2]):.2f} deg, AP {q[3] * 1e3:.2f} ML {q[5] * 1e3:.2f} mm; "
+             f"medial {history.force_medial_N[frame]:.0f} N, "
+             f"lateral {history.force_lateral_N[frame]:.0f} N",
+             "  loaded nodes at that frame:  x mm    z mm   p MPa  depth mm  tilt deg"]
+    for j in np.argsort(-p[frame])[:n_nodes]:
+        if p[frame, j] <= 0:
+            break
+        lines.append(f"  {'':27}{pos[j, 0]:6.1f}  {pos[j, 2]:6.1f}  {p[frame, j] * 1e-6:6.2f}"
+                     f"  {depth[j] * 1e3:8.3f}  {tilt[j]:8.1f}")
+    loaded = np.flatnonzero(p[:, node] > 0)
+    lines.append(f"  peak node loaded in frames {loaded.tolist()} at "
+                 f"{[round(float(v), 1) for v in p[loaded, node] * 1e-6]} MPa; sliding in contact "
+                 f"{sliding_mm[node]:.1f} mm per cycle against {sliding_mm[deepest]:.1f} mm at the "
+                 f"deepest node of its compartment ({depth[deepest] * 1e3:.3f} mm deep, peak node "
+                 f"{depth[node] * 1e3:.3f} mm)")
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("results", type=Path)
     ap.add_argument("--arm", default="fixed")
+    ap.add_argument("--resolve", type=int, nargs="+", default=[], metavar="EPOCH",
+                    help="re-solve these epochs' contact cycles and describe their peak")
     args = ap.parse_args(argv)
     rows = epoch_rows(args.results, args.arm)
     print(f"{args.results} arm {args.arm}")
@@ -104,6 +163,8 @@ def main(argv=None) -> int:
               f"where AP is prescribed, by the springs where it is restrained): "
               f"{first['ap_shear']:.3f} of the axial force at {first['start_Mc']:g} Mc, "
               f"{prev['ap_shear']:.3f} at {prev['start_Mc']:g} Mc")
+    for index in args.resolve:
+        print("\n".join(resolved_peak(args.results, args.arm, index)))
     return 0
 
 
