@@ -96,23 +96,34 @@ def write_report(scores, results, measured, out_dir, command: str,
         "`benchmarks/bench_fdk.py --validate` and kept as it is when this report is",
         "regenerated: its numbers are from the muscle set of its own run, under the same",
         "alignment and 6 Hz conditions.", "",
-        "| configuration | trial | RMSE total [BW] | Pearson r | RMSE medial [BW] | "
+        "Own-GRF frames: the frames whose ground reaction is the limb's own. On ss3 the",
+        "right forefoot stands on plate 1, the left foot's plate, from heel strike to 14 % of",
+        "the cycle (right toe markers inside the plate's outline, at rest, while the plate",
+        "loads; `cosim.msk.trials.foot_contact`, docs/msk-data.md \"The other foot on plate",
+        "1\"): plate 1 then measures both feet and inverse dynamics applies both to the left",
+        "foot. A gait lab excludes such frames; the RMSE over all frames is kept beside it.", "",
+        "| configuration | trial | RMSE total [BW] | Pearson r | RMSE total, own-GRF frames "
+        "[BW] | r, own-GRF frames | own-GRF frames | RMSE medial [BW] | "
         "RMSE lateral [BW] | peak predicted [BW] | peak measured [BW] | "
         "RMSE 0-35 / 35-62 / 62-100 % [BW] | max reserve [N m] | frames converged |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in scores:
         ph = " / ".join(f"{v:.2f}" for v in s.rmse_phases_bw)
         lines.append(f"| {s.configuration} | {s.trial} | {s.rmse_bw:.2f} | {s.r:.2f} | "
+                     f"{s.rmse_own_bw:.2f} | {s.r_own:.2f} | {s.frames_own} | "
                      f"{s.rmse_medial_bw:.2f} | {s.rmse_lateral_bw:.2f} | "
                      f"{s.peak_predicted_bw:.2f} | {s.peak_measured_bw:.2f} | {ph} | "
                      f"{s.max_reserve_Nm:.2f} | {s.frames_converged} |")
     lines += ["", "Mean over ss1, ss3, ss8:", "",
-              "| configuration | RMSE total [BW] | Pearson r |", "|---|---|---|"]
+              "| configuration | RMSE total [BW] | Pearson r | RMSE total, own-GRF frames [BW] "
+              "| r, own-GRF frames |", "|---|---|---|---|---|"]
     for conf in confs:
         sel = [s for s in scores if s.configuration == conf]
         lines.append(f"| {conf} | {np.mean([s.rmse_bw for s in sel]):.2f} | "
-                     f"{np.mean([s.r for s in sel]):.2f} |")
+                     f"{np.mean([s.r for s in sel]):.2f} | "
+                     f"{np.mean([s.rmse_own_bw for s in sel]):.2f} | "
+                     f"{np.mean([s.r_own for s in sel]):.2f} |")
     lines += ["", "Where the error is: per-phase RMSE (table above) and, at the predicted peak of "
               f"{MEASURED_TRIALS[0]}, the sources of the compressive force (the reaction is "
               "linear in the muscle tensions; 'external' = ground reaction, gravity and "
@@ -184,6 +195,7 @@ def main(argv=None) -> int:
         return 2
     for s in scores:
         print(f"{s.configuration:15s} {s.trial:5s} RMSE {s.rmse_bw:.2f} BW  r {s.r:.2f}  "
+              f"own-GRF frames {s.frames_own}: RMSE {s.rmse_own_bw:.2f} BW r {s.r_own:.2f}  "
               f"peak {s.peak_predicted_bw:.2f} / {s.peak_measured_bw:.2f} BW")
     for conf in dict.fromkeys(s.configuration for s in scores):
         shift, shifted = calibrated_time_shift(results, measured, conf)

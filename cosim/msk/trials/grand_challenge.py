@@ -44,7 +44,7 @@ lands at 64-66 % of the cycle, where the measured eTibia force drops to its swin
 """
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
 
@@ -56,9 +56,17 @@ from scipy.signal import argrelmax, butter, sosfiltfilt
 from cosim.core.data_dir import DATA_DIR_ENV, find_data_dir
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
+from cosim.msk.trials.foot_contact import (
+    DEFAULT_RULE,
+    ForeignContactRule,
+    contact_spans,
+    lab_to_ground,
+    other_foot_on_plate,
+    plate_of_points,
+)
 from cosim.msk.trials.readers.external_loads import applied_wrench, read_external_loads
 from cosim.msk.trials.readers.storage import MotionTable, coordinates_in_si, read_mot
-from cosim.msk.trials.trial import COORDINATE_NAMES, GaitTrial, side_suffix
+from cosim.msk.trials.trial import COORDINATE_NAMES, ForeignContact, GaitTrial, side_suffix
 
 __all__ = [
     "GRAND_CHALLENGE_SUBJECTS",
@@ -87,7 +95,11 @@ class GrandChallengeSubject:
     Subjects with an IK ``.mot`` (``ik``) are read as tables; the others (``markers`` set) go
     through marker IK on ``model`` (:mod:`cosim.msk.trials.marker_trial`), with ``kinetics`` +
     ``external_loads`` or, when those are empty, the C3D plates of the marker file.
-    ``body_mass_kg`` None: from the plates over one step.
+    ``body_mass_kg`` None: from the plates over one step. ``plates_c3d`` (the C3D file with the
+    plates' corners) and ``foot_markers`` (a marker table in the ground frame and time of the
+    IK, e.g. the TRC) with ``foot_marker_names`` (per suffix, the markers on that foot) turn on
+    the check that the instrumented foot's plates are not touched by the other foot
+    (:mod:`cosim.msk.trials.foot_contact`).
     """
 
     name: str
@@ -106,6 +118,9 @@ class GrandChallengeSubject:
     landmarks: tuple[str, ...] = ()
     coordinate_map: dict[str, str] = field(default_factory=dict)
     hip_clusters: tuple[tuple[str, ...], ...] = ()
+    plates_c3d: str = ""
+    foot_markers: str = ""
+    foot_marker_names: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 def _dm_coordinates() -> dict[str, str]:
@@ -119,8 +134,16 @@ def _dm_coordinates() -> dict[str, str]:
     return out
 
 
+def _ps_foot_markers() -> dict[str, tuple[str, ...]]:
+    """The foot markers of PS's TRC files, per side (heel, hindfoot, midfoot, toe markers)."""
+    names = ("Heel", "Hindfoot", "MidfootMedial", "MidfootLateral", "MidfootSuperior", "Toe",
+             "ToeMedial", "ToeLateral")
+    return {s: tuple(f"{s.upper()}{n}" for n in names) for s in ("r", "l")}
+
+
 #: The Grand Challenge subjects this loader knows (see the data directory's README).
-#: PS (5th competition): 75 kg, instrumented LEFT knee, IK tables shipped.
+#: PS (5th competition): 75 kg, instrumented LEFT knee, IK tables shipped; the C3D plates and
+#: the TRC's foot markers check that no right-foot marker stands on the left foot's plate.
 #: DM (6th): 69.98 kg (DM.osim), RIGHT knee; markers (TRC) on DM.osim, whose 6-DOF
 #: tibiofemoral and patellofemoral coordinates are held at their defaults (markers do not
 #: resolve them).
@@ -135,6 +158,8 @@ GRAND_CHALLENGE_SUBJECTS: dict[str, GrandChallengeSubject] = {
         "kneeloads/PS/ik/{trial}_kinematics.mot",
         "kneeloads/PS/grf/{trial}_kinetics.mot",
         "kneeloads/PS/grf/{trial}_External_Forces.xml",
+        plates_c3d="kneeloads/PS/c3d/{trial}.c3d", foot_markers="kneeloads/PS/trc/{trial}.trc",
+        foot_marker_names=_ps_foot_markers(),
     ),
     "DM": GrandChallengeSubject(
         "DM", Side.RIGHT, 69.98, "DM_ngait_", "",
@@ -377,10 +402,11 @@ def _trial_name(subject: GrandChallengeSubject, trial: str) -> str:
 
 def grand_challenge_trial_files(root: Path, subject: str, trial: str) -> dict[str, Path]:
     """Every file a trial reads, by kind (``ik``, ``kinetics``, ``external_loads``, ``model``,
-    ``markers``; only those the subject has), in the data directory ``root``."""
+    ``markers``, ``plates_c3d``, ``foot_markers``; only those the subject has), in the data
+    directory ``root``."""
     subj = GRAND_CHALLENGE_SUBJECTS[subject]
     name = _trial_name(subj, trial)
-    kinds = ("ik", "kinetics", "external_loads", "model", "markers")
+    kinds = ("ik", "kinetics", "external_loads", "model", "markers", "plates_c3d", "foot_markers")
     return {k: root / getattr(subj, k).format(trial=name) for k in kinds if getattr(subj, k)}
 
 
@@ -414,6 +440,15 @@ def _held(points: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True)
+class _OtherFoot:
+    """The other-foot check at the marker frames: times [s], flagged frames, spans."""
+
+    time_s: NDArray[np.float64]
+    flagged: NDArray[np.bool_]
+    contacts: tuple[ForeignContact, ...]
+
+
+@dataclass(frozen=True)
 class _Prepared:
     name: str
     side: Side
@@ -426,6 +461,7 @@ class _Prepared:
     floor_y: float
     events: GaitEvents
     notes: str = ""   # appended to GaitTrial.notes (e.g. the IK of a marker trial)
+    other_foot: _OtherFoot | None = None   # None: not checked
 
 
 def _cropped(table: MotionTable, t0: float, t1: float) -> MotionTable:
@@ -486,8 +522,63 @@ def _prepare_tables(name: str, side: Side, body_mass_kg: float, ik: MotionTable,
     return _Prepared(name, side, body_mass_kg, ik, kin, coords, specs, raw_fy, floor_y, events)
 
 
+def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
+                      names: dict[str, tuple[str, ...]], rule: ForeignContactRule,
+                      threshold_N: float) -> _OtherFoot | None:
+    """Flag the marker frames where a marker of the other foot stands on a plate applied to
+    the instrumented foot (:mod:`cosim.msk.trials.foot_contact`); None (logged) without ezc3d."""
+    from cosim.msk.trials.readers.c3d import read_c3d
+    from cosim.msk.trials.readers.trc import read_trc
+
+    try:
+        import ezc3d  # noqa: F401
+    except ImportError:
+        log.warning("%s: the other-foot check needs the optional package ezc3d (the plates' "
+                    "corners are in %s); not checked", pre.name, c3d_path)
+        return None
+    c3d, table = read_c3d(c3d_path), read_trc(markers_path)
+    if not len(c3d.plate_corners_m):
+        raise InputError("no FORCE_PLATFORM:CORNERS: the plates' outlines are unknown",
+                         str(c3d_path))
+    r, t, _ = lab_to_ground(c3d.markers, table)
+    corners = c3d.plate_corners_m @ r.T + t
+    other = "r" if side_suffix(pre.side) == "l" else "l"
+    foot = Side.RIGHT if other == "r" else Side.LEFT
+    present = [n for n in names.get(other, ()) if n in table.markers]
+    if not present:
+        raise InputError(f"none of the {foot.value} foot's markers {list(names.get(other, ()))}"
+                         " is in the file", table.source)
+    p = np.stack([table.markers[n] for n in present], axis=1)
+    flagged = np.zeros(table.n_frames, dtype=bool)
+    contacts: list[ForeignContact] = []
+    for spec in pre.specs:
+        force, point, _ = applied_wrench(pre.kin, spec)
+        loaded = force[:, 1] >= threshold_N
+        k = plate_of_points(corners, point[loaded])
+        if k is None:
+            raise InputError(f"the centre of pressure of {spec.name!r} does not stay on one "
+                             f"plate outline of {c3d_path}", pre.kin.source)
+        fy = np.interp(table.time_s, pre.kin.time_s, force[:, 1], left=0.0, right=0.0)
+        hits = other_foot_on_plate(table.time_s, p, fy, corners[k], pre.floor_y, rule,
+                                   threshold_N)
+        ev = pre.events
+        in_cycle = (table.time_s >= ev.heel_strike_1_s) & (table.time_s <= ev.heel_strike_2_s)
+        hits &= in_cycle[:, None]
+        flagged |= hits.any(axis=1)
+        contacts += contact_spans(table.time_s, hits, present, spec.name, foot)
+    for c in contacts:
+        cycle = ev.heel_strike_2_s - ev.heel_strike_1_s
+        log.warning("%s: plate %r of the %s foot is also touched by the %s foot from %.3f to "
+                    "%.3f s (%.1f-%.1f %% of the cycle; markers %s): those frames' ground "
+                    "reaction is not the limb's own", pre.name, c.plate, pre.side.value,
+                    foot.value, c.start_s, c.end_s,
+                    100 * (c.start_s - ev.heel_strike_1_s) / cycle,
+                    100 * (c.end_s - ev.heel_strike_1_s) / cycle, ", ".join(c.markers))
+    return _OtherFoot(table.time_s, flagged, tuple(contacts))
+
+
 def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
-             max_truncation: float) -> _Prepared:
+             max_truncation: float, rule: ForeignContactRule | None = None) -> _Prepared:
     """Read one Grand Challenge trial's three files and find its gait cycle."""
     if subject not in GRAND_CHALLENGE_SUBJECTS:
         raise InputError(f"unknown subject {subject!r}; known: {sorted(GRAND_CHALLENGE_SUBJECTS)}",
@@ -513,8 +604,13 @@ def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
     paths = grand_challenge_trial_files(root, subject, trial)
     ik, kin = read_mot(paths["ik"]), read_mot(paths["kinetics"])
     xml = read_external_loads(paths["external_loads"])
-    return _prepare_tables(name, subj.side, subj.body_mass_kg, ik, kin, xml, threshold_N,
-                           max_truncation)
+    pre = _prepare_tables(name, subj.side, subj.body_mass_kg, ik, kin, xml, threshold_N,
+                          max_truncation)
+    if rule is None or not (subj.plates_c3d and subj.foot_markers):
+        return pre
+    other = _other_foot_check(pre, paths["plates_c3d"], paths["foot_markers"],
+                              subj.foot_marker_names, rule, threshold_N)
+    return replace(pre, other_foot=other)
 
 
 def _build_trial(pre: _Prepared, n_frames: int, grf_filter: GrfFilter,
@@ -545,11 +641,19 @@ def _build_trial(pre: _Prepared, n_frames: int, grf_filter: GrfFilter,
              + f"; plates {[f.name for f in specs]} on the {pre.side.value} foot; GRF "
              f"Butterworth order {grf_filter.order} zero-lag, cutoff {grf_filter.cutoff_Hz} Hz"
              + pre.notes)
+    foreign, contacts = None, ()
+    if pre.other_foot is not None:
+        of = pre.other_foot
+        nearest = np.abs(of.time_s[None, :] - t[:, None]).argmin(axis=1)
+        foreign, contacts = of.flagged[nearest], of.contacts
+        notes += "; other foot on the plates: " + (
+            ", ".join(f"{c.plate} {c.start_s:.3f}-{c.end_s:.3f} s ({', '.join(c.markers)})"
+                      for c in contacts) or "never") + f" ({int(foreign.sum())} frames flagged)"
     log.info(notes)
     return GaitTrial(name=pre.name, side=pre.side, body_mass_kg=pre.body_mass_kg, time_s=t,
                      coordinates=coords_out, grf_force_N=force, grf_point_m=_held(point),
                      grf_torque_Nm=torque, gait_percent=np.linspace(0.0, 100.0, n_frames),
-                     notes=notes)
+                     notes=notes, foreign_contact=foreign, foreign_contacts=contacts)
 
 
 def grand_challenge_events(data_dir=None, subject: str = "PS", trial: str = "ss1",
@@ -562,7 +666,9 @@ def grand_challenge_events(data_dir=None, subject: str = "PS", trial: str = "ss1
 def load_grand_challenge_trial(data_dir=None, subject: str = "PS", trial: str = "ss1",
                                n_frames: int = 101, threshold_N: float = 20.0,
                                grf_filter: GrfFilter = GrfFilter(),
-                               max_truncation: float = 0.08) -> GaitTrial:
+                               max_truncation: float = 0.08,
+                               other_foot: ForeignContactRule = DEFAULT_RULE
+                               ) -> GaitTrial:
     """One gait cycle of the instrumented leg of a Grand Challenge trial.
 
     Parameters
@@ -576,15 +682,19 @@ def load_grand_challenge_trial(data_dir=None, subject: str = "PS", trial: str = 
     grf_filter : the ground-reaction filter (:class:`GrfFilter`).
     max_truncation : largest fraction of the cycle by which the estimated second heel strike
         may lie beyond the data (the cycle then ends at the last sample).
+    other_foot : the rule of the other-foot check (:mod:`cosim.msk.trials.foot_contact`), run
+        for subjects with plate corners and foot markers (PS).
 
     Returns
     -------
     GaitTrial : coordinates in rad / m, ground reaction on the instrumented foot in the OpenSim
-    ground frame, ``side`` = the instrumented leg; ``notes`` records the events found.
+    ground frame, ``side`` = the instrumented leg; ``notes`` records the events found;
+    ``foreign_contact`` the frames whose ground reaction also holds the other foot (None: not
+    checked).
     """
     if n_frames < 2:
         raise InputError(f"n_frames must be at least 2, got {n_frames}", "n_frames")
-    pre = _prepare(data_dir, subject, trial, threshold_N, max_truncation)
+    pre = _prepare(data_dir, subject, trial, threshold_N, max_truncation, other_foot)
     return _build_trial(pre, n_frames, grf_filter, threshold_N)
 
 

@@ -22,7 +22,7 @@ from cosim.core.arrays import readonly
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
 
-__all__ = ["COORDINATE_NAMES", "GaitTrial", "side_suffix"]
+__all__ = ["COORDINATE_NAMES", "ForeignContact", "GaitTrial", "side_suffix"]
 
 _PELVIS = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz")
 _LEG = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
@@ -37,6 +37,19 @@ COORDINATE_NAMES: tuple[str, ...] = _PELVIS + tuple(
 def side_suffix(side: Side) -> str:
     """OpenSim coordinate suffix of a leg: ``"r"`` or ``"l"``."""
     return "r" if side is Side.RIGHT else "l"
+
+
+@dataclass(frozen=True)
+class ForeignContact:
+    """A time span in which a plate applied to the instrumented foot is also touched by the
+    other foot (:mod:`cosim.msk.trials.foot_contact`): the plate's name, the other foot, the
+    first and last flagged marker frames [s] and the other foot's markers found on the plate."""
+
+    plate: str
+    foot: Side
+    start_s: float
+    end_s: float
+    markers: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -57,6 +70,11 @@ class GaitTrial:
     grf_torque_Nm : (n, 3) free torque about that point, ground frame [N m].
     gait_percent : (n,) percentage of the gait cycle, 0 at heel strike, 100 at the next one.
     notes : how the trial was made (events found, filter); not compared for equality.
+    foreign_contact : (n,) bool, True at frames where a plate applied to the instrumented foot
+        is also touched by the other foot (its ground reaction is then not the limb's own;
+        :mod:`cosim.msk.trials.foot_contact`); None when the trial could not be checked (no
+        plate geometry or no markers of the other foot).
+    foreign_contacts : the flagged time spans, in the source's time [s].
     """
 
     name: str
@@ -69,6 +87,8 @@ class GaitTrial:
     grf_torque_Nm: NDArray[np.float64]
     gait_percent: NDArray[np.float64]
     notes: str = field(default="", compare=False)
+    foreign_contact: NDArray[np.bool_] | None = None
+    foreign_contacts: tuple[ForeignContact, ...] = ()
 
     def __post_init__(self):
         src = f"GaitTrial {self.name!r}"
@@ -104,11 +124,27 @@ class GaitTrial:
                 raise InputError(f"{key} has non-finite values", src)
             object.__setattr__(self, key, a)
         object.__setattr__(self, "body_mass_kg", float(self.body_mass_kg))
+        if self.foreign_contact is not None:
+            f = np.asarray(self.foreign_contact)
+            if f.shape != (n,) or f.dtype != bool:
+                raise InputError(f"foreign_contact must be a ({n},) bool array, got "
+                                 f"{f.dtype} {f.shape}", src)
+            f = f.copy()
+            f.flags.writeable = False
+            object.__setattr__(self, "foreign_contact", f)
 
     @property
     def n_frames(self) -> int:
         """Number of frames n."""
         return int(self.time_s.shape[0])
+
+    @property
+    def own_grf(self) -> NDArray[np.bool_]:
+        """(n,) True where the ground reaction is the instrumented foot's alone (all frames
+        when the trial was not checked: ``foreign_contact`` None)."""
+        if self.foreign_contact is None:
+            return np.ones(self.n_frames, dtype=bool)
+        return ~self.foreign_contact
 
     @property
     def suffix(self) -> str:

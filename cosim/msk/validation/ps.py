@@ -7,7 +7,10 @@ module only computes.
 For each measured PS trial (ss1, ss3, ss8) the predicted tibiofemoral force (magnitude of the
 joint reaction, like the eTibia's ``F_total_magnitude_N``; and the medial / lateral split) is
 compared with the measurement over 0-100 % of the gait cycle, resampled to the trial's frames:
-RMSE in body weights and Pearson's r. Trials ss9 and ss11 have no published measurement: their
+RMSE in body weights and Pearson's r, over all frames and over the frames whose ground reaction
+is the limb's own (``GaitTrial.own_grf``: on ss3 the right forefoot stands on the left foot's
+plate 1 from heel strike to 14 % of the cycle, :mod:`cosim.msk.trials.foot_contact`; a gait lab
+would exclude those frames). Trials ss9 and ss11 have no published measurement: their
 predictions are written to the report (peak values and a CSV). PS has no implant geometry, so
 the split's compartment centres (the condyles' contact centres, z = -/+22.5 mm) and the neutral
 pose come from the default parametric implant. The measured medial / lateral forces are the data
@@ -100,7 +103,9 @@ def pearson_r(a, b) -> float:
 
 @dataclass(frozen=True)
 class TrialScore:
-    """One trial under one configuration (forces in body weights)."""
+    """One trial under one configuration (forces in body weights). ``rmse_own_bw``, ``r_own``:
+    the total force over the frames whose ground reaction is the limb's own
+    (``GaitTrial.own_grf``: the other foot not on the limb's plate); ``frames_own`` how many."""
 
     trial: str
     configuration: str
@@ -113,6 +118,9 @@ class TrialScore:
     rmse_phases_bw: tuple[float, float, float] = (np.nan, np.nan, np.nan)
     max_reserve_Nm: float = np.nan
     frames_converged: str = ""
+    rmse_own_bw: float = np.nan
+    r_own: float = np.nan
+    frames_own: str = ""
 
 
 #: each PS record is one gait cycle (first sample at the heel strike, last at about the next
@@ -181,7 +189,7 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS),
                 contributions[conf] = (float(res.gait_percent[k]), axial_force_contributions(
                     trial, implant.neutral_pose, res, k, settings))
             if t in measured:
-                m, bw = measured[t], res.body_weight_N
+                m, bw, own = measured[t], res.body_weight_N, trial.own_grf
                 p = res.force_magnitude_N
                 scores.append(TrialScore(t, conf, rmse(p, m.total_N) / bw, pearson_r(p, m.total_N),
                                          rmse(res.force_medial_N, m.medial_N) / bw,
@@ -190,7 +198,10 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS),
                                          tuple(rmse(p[k], m.total_N[k]) / bw
                                                for k in _phases(trial.gait_percent)),
                                          float(np.abs(res.reserve_Nm).max()),
-                                         f"{int(res.converged.sum())}/{len(res.converged)}"))
+                                         f"{int(res.converged.sum())}/{len(res.converged)}",
+                                         rmse(p[own], m.total_N[own]) / bw,
+                                         pearson_r(p[own], m.total_N[own]),
+                                         f"{int(own.sum())}/{len(own)}"))
     return scores, results, measured, contributions
 
 

@@ -2,10 +2,11 @@
 
 Marker positions are converted from ``POINT:UNITS`` (mm or m) to metres; they stay in the
 laboratory frame of the file (often z up, unlike OpenSim's y up). Residuals < 0 mark a
-marker not seen in that frame; those positions become NaN.
+marker not seen in that frame; those positions become NaN. The force plates' outlines
+(``FORCE_PLATFORM:CORNERS``, in ``POINT:UNITS``) are converted to metres in the same frame.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +32,8 @@ class C3dData:
     analog_rate_Hz : analog sampling rate [Hz] (0 when the file has no analog data).
     analogs : label -> (m,) analog channel values in the file's units.
     n_force_plates : ``FORCE_PLATFORM:USED``.
+    plate_corners_m : (n_force_plates, 4, 3) corners of each plate's top surface [m], lab
+        frame, in the file's order (empty when the file has no ``FORCE_PLATFORM:CORNERS``).
     """
 
     markers: MarkerData
@@ -38,10 +41,12 @@ class C3dData:
     analog_rate_Hz: float
     analogs: dict[str, NDArray[np.float64]]
     n_force_plates: int
+    plate_corners_m: NDArray[np.float64] = field(default_factory=lambda: np.empty((0, 4, 3)))
 
     def __post_init__(self):
         object.__setattr__(self, "analogs", {k: readonly(v, float)
                                              for k, v in self.analogs.items()})
+        object.__setattr__(self, "plate_corners_m", readonly(self.plate_corners_m, float))
 
 
 def _param(params, group: str, name: str, default=None):
@@ -86,4 +91,13 @@ def read_c3d(path) -> C3dData:
     analogs = {lab: an[0, k] for k, lab in enumerate(a_labels[: an.shape[1]])} if an.size else {}
     a_rate = float(_param(params, "ANALOG", "RATE", [0.0])[0]) if analogs else 0.0
     n_fp = int(_param(params, "FORCE_PLATFORM", "USED", [0])[0])
-    return C3dData(md, int(c["header"]["points"]["first_frame"]) + 1, a_rate, analogs, n_fp)
+    corners = np.asarray(_param(params, "FORCE_PLATFORM", "CORNERS", []), dtype=float)
+    if corners.size and corners.shape[:2] == (3, 4) and n_fp:
+        corners = corners.reshape(3, 4, -1)[:, :, :n_fp].transpose(2, 1, 0) * _UNIT_TO_M[unit]
+    elif corners.size:
+        raise InputError(f"FORCE_PLATFORM:CORNERS has shape {corners.shape}, expected "
+                         "(3, 4, plates)", src)
+    else:
+        corners = np.empty((0, 4, 3))
+    return C3dData(md, int(c["header"]["points"]["first_frame"]) + 1, a_rate, analogs, n_fp,
+                   corners)
