@@ -1,6 +1,9 @@
 """Grand Challenge PS trials through the loader, and the raw readers on the real files
 (skipped without the reference data)."""
 
+import logging
+import sys
+
 import numpy as np
 import pytest
 
@@ -116,6 +119,50 @@ def test_c3d_markers_match_the_trc(shared_file):
     cm = c3d.markers
     d_c3d = np.linalg.norm(cm.marker("LHeel") - cm.marker("LToe"), axis=1)
     np.testing.assert_allclose(d_trc, d_c3d[offset: offset + trc.n_frames], atol=1e-6)
+
+
+def test_right_forefoot_on_plate_1_in_ss3_only(trials, shared_file):
+    """On ss3 the right toe markers stand inside plate 1, the left foot's plate, from the left
+    heel strike to the right toe-off (0-14 % of the cycle); the other PS trials are clean.
+    Cross-check from the forces, which the flag does not use: on ss3 plate 1's centre of
+    pressure lies 6-7 cm further back from the left heel marker at 4-12 % than on the clean
+    trials (the right forefoot's load, 28 cm behind it), and plate 2, the right foot's own,
+    unloads 36 ms before the right toe marker lifts off (2-9 ms on the others)."""
+    pytest.importorskip("ezc3d", reason="needs the c3d extra: pip install -e '.[c3d]'")
+    offsets, gaps = {}, {}
+    for name, g in trials.items():
+        assert g.foreign_contact is not None
+        trc = read_trc(shared_file(f"kneeloads/PS/trc/PS_ngait_og_{name}.trc"))
+        heel = np.interp(g.time_s, trc.time_s, trc.marker("LHeel")[:, 0])
+        offsets[name] = float(np.mean(g.grf_point_m[4:13, 0] - heel[4:13]))
+        kin = read_mot(shared_file(f"kneeloads/PS/grf/PS_ngait_og_{name}_kinetics.mot"))
+        plate2 = kin.time_s[np.flatnonzero(kin.columns["2_ground_force_vy"] >= 20.0)[-1]]
+        toe = trc.marker("RToe")[:, [0, 2]]
+        speed = np.linalg.norm(np.gradient(toe, trc.time_s, axis=0), axis=1)
+        lift = trc.time_s[np.flatnonzero((speed > 0.5) & (trc.time_s > 0.05))[0]]
+        gaps[name] = float(lift - plate2)
+        if name != "ss3":
+            assert not g.foreign_contact.any() and g.foreign_contacts == ()
+    g = trials["ss3"]
+    np.testing.assert_array_equal(np.flatnonzero(g.foreign_contact), np.arange(15))
+    (c,) = g.foreign_contacts
+    assert c.plate == "GRF1" and c.foot is Side.RIGHT and "RToe" in c.markers
+    assert c.start_s == 0.0 and 0.14 < c.end_s < 0.17
+    assert np.all(g.own_grf[15:]) and "other foot on the plates: GRF1" in g.notes
+    clean = [v for k, v in offsets.items() if k != "ss3"]
+    assert min(clean) - offsets["ss3"] > 0.05
+    assert gaps["ss3"] > 0.025 and max(v for k, v in gaps.items() if k != "ss3") < 0.015
+
+
+def test_without_ezc3d_the_other_foot_is_not_checked(data_dir, monkeypatch, caplog):
+    """Without the c3d extra the plates' outlines cannot be read: the trial loads, its
+    ``foreign_contact`` is None (not checked, every frame counts as its own) and a warning
+    says so."""
+    monkeypatch.setitem(sys.modules, "ezc3d", None)
+    with caplog.at_level(logging.WARNING):
+        g = load_grand_challenge_trial(data_dir, "PS", "ss3")
+    assert g.foreign_contact is None and g.own_grf.all()
+    assert "needs the optional package ezc3d" in caplog.text
 
 
 @pytest.mark.parametrize("side", [Side.RIGHT, Side.LEFT])

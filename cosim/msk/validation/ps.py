@@ -151,10 +151,11 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS),
 
     Returns
     -------
-    (scores, results, measured, contributions) : :class:`TrialScore` list (measured trials);
-    ``{(configuration, trial): MskResult}`` for all five trials; ``{trial: MeasuredKneeForce}``
-    resampled to the trial frames; ``{configuration: (gait %, axial_force_contributions)}``
-    at the predicted peak of the first measured trial.
+    (scores, results, measured, contributions, own) : :class:`TrialScore` list (measured
+    trials); ``{(configuration, trial): MskResult}`` for all five trials;
+    ``{trial: MeasuredKneeForce}`` resampled to the trial frames; ``{configuration: (gait %,
+    axial_force_contributions)}`` at the predicted peak of the first measured trial;
+    ``{trial: GaitTrial.own_grf}`` for all five trials.
     """
     root = find_data_dir(data_dir)
     if root is None or not (root / "kneeloads" / "PS").is_dir():
@@ -202,7 +203,7 @@ def run_validation(data_dir, configurations=tuple(CONFIGURATIONS),
                                          rmse(p[own], m.total_N[own]) / bw,
                                          pearson_r(p[own], m.total_N[own]),
                                          f"{int(own.sum())}/{len(own)}"))
-    return scores, results, measured, contributions
+    return scores, results, measured, contributions, {t: g.own_grf for t, g in trials.items()}
 
 
 #: candidate delays of the prediction for :func:`calibrated_time_shift` [% of the cycle]
