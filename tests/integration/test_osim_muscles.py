@@ -222,8 +222,9 @@ def test_gc5_tendons_are_compliant_and_keep_swing_fibres_physiological(gc5):
     """GC5's Millard muscles have compliant tendons where ``ignore_tendon_compliance`` is false
     (23 of 40 a leg: those whose tendon is longer than the fibre, Rajagopal's rule): the
     rectus femoris at 70 degrees of knee flexion (hip, ankle at 0), which a rigid tendon of
-    GC5's slack length stretches beyond 1.7 l_opt (passive force about F0), shares the stretch
-    with its tendon: fibre within the physiological range, fibre and tendon forces equal."""
+    GC5's slack length stretches to 1.5 l_opt (passive force 0.3 F0; 1.8 l_opt and about F0
+    before the held patella followed GC5's, ``fit_patellar_track``), shares the stretch with
+    its tendon: the fibre shorter by more than 0.1 l_opt, fibre and tendon forces equal."""
     import numpy as np
 
     from cosim.msk.model import tibiofemoral_q
@@ -249,12 +250,50 @@ def test_gc5_tendons_are_compliant_and_keep_swing_fibres_physiological(gc5):
     length = muscle_geometry(lm, lm.model.createData(), q, jacobians=False).lengths
     k = lm.muscle_names.index("recfem")
     rigid = replace(arch, compliant_tendon=None)
-    assert fibre_state(rigid, length, 0 * length)[0][k] > 1.7
-    assert rigid_tendon_forces(rigid, length, 0 * length)[1][k] > 0.9 * arch.max_force_N[k]
+    l_rigid = fibre_state(rigid, length, 0 * length)[0][k]
+    assert l_rigid > 1.45
+    assert rigid_tendon_forces(rigid, length, 0 * length)[1][k] > 0.25 * arch.max_force_N[k]
     l_norm, _, cos_a = fibre_state(arch, length, 0 * length)
-    assert 1.0 < l_norm[k] < 1.6   # physiological: rigid, 1.8
+    assert 1.0 < l_norm[k] < l_rigid - 0.1   # the tendon takes part of the stretch
     _, passive = rigid_tendon_forces(arch, length, 0 * length)
     strain = (length[k] - l_norm[k] * arch.optimal_fiber_length_m[k] * cos_a[k]) \
         / arch.tendon_slack_length_m[k] - 1.0
     assert passive[k] == pytest.approx(arch.max_force_N[k] * tendon_force_length(strain),
                                        rel=1e-9)
+
+
+def test_held_patella_follows_the_subject_models_patella(gc5, shared_file):
+    """GC5's patella moves with its knee angle (a coupled joint): the held track fitted to it
+    follows its patellar points over 0-90 deg within a few mm, and the vastus lateralis then lengthens by 40-50 mm from 0 to 60 deg of flexion
+    (OpenSim 4.6 on GC5.osim: 44.0 mm, benchmarks/knee_axis_travel.py; the default track:
+    61.8 mm). DM.osim's 6-DOF patella is held at its default (it does not move with the knee
+    angle): no fit, the description's track stays."""
+    import numpy as np
+
+    from cosim.msk.model import tibiofemoral_q
+    from cosim.msk.muscles.geometry import muscle_lengths
+    from cosim.msk.osim.muscles import fit_patellar_track
+
+    sub = subject_settings_from_osim(gc5, Side.LEFT)
+    d = load_model_description().scaled(75.0, None, sub["segment_lengths_m"],
+                                        sub["joint_locations_m"])
+    fit = fit_patellar_track(gc5, Side.LEFT, d, NEUTRAL)
+    assert fit is not None and fit.rms_m < 4e-3 and fit.max_m < 1e-2
+    assert 0.6 < fit.flexion_ratio < 0.9
+    described = with_osim_muscles(d, gc5, Side.LEFT, NEUTRAL)
+    assert described.patella_flexion_ratio == fit.flexion_ratio
+    lm = build_model(described, NEUTRAL)
+    k = lm.muscle_names.index("vaslat")
+    lengths = []
+    for deg in (0.0, 60.0):
+        q = lm.neutral_q().copy()
+        th = np.deg2rad(deg)
+        q[lm.tibiofemoral] = tibiofemoral_q(np.array([th, *NEUTRAL[1:]]))
+        q[lm.patellofemoral] = lm.held_patella(np.array([th]))[0]
+        lengths.append(muscle_lengths(lm, q)[k])
+    assert 0.040 < lengths[1] - lengths[0] < 0.050
+    path = shared_file("kneeloads/DM/DM.osim")
+    sub_dm = subject_model_settings(path, Side.RIGHT)
+    d_dm = load_model_description().scaled(70.0, None, sub_dm["segment_lengths_m"],
+                                           sub_dm["joint_locations_m"])
+    assert fit_patellar_track(read_osim(path), Side.RIGHT, d_dm, NEUTRAL) is None

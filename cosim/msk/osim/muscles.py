@@ -55,7 +55,8 @@ from cosim.msk.model_description import (
 )
 from cosim.msk.osim.reader import OsimModel, PathPointKind
 
-__all__ = ["OsimMuscleMapping", "osim_muscles", "subject_model_settings", "with_osim_muscles"]
+__all__ = ["OsimMuscleMapping", "PatellarTrackFit", "fit_patellar_track", "osim_muscles",
+           "subject_model_settings", "with_osim_muscles"]
 
 log = logging.getLogger(__name__)
 
@@ -271,9 +272,103 @@ def subject_model_settings(path, side: Side) -> dict:
     return {"osim_model_path": str(path), **out}
 
 
+@dataclass(frozen=True)
+class PatellarTrackFit:
+    """The held patellar track fitted to a subject model's patella (:func:`fit_patellar_track`):
+    ``inferior_pole_m`` (3,) tendon origin at extension, femoral knee frame [m];
+    ``flexion_ratio`` [-]; ``rms_m``, ``max_m``: point-position error of the fit [m]."""
+
+    inferior_pole_m: np.ndarray
+    flexion_ratio: float
+    rms_m: float
+    max_m: float
+
+
+#: knee angles over which the held patellar track is fitted to the subject's [rad]
+TRACK_ANGLES_RAD = np.radians(np.arange(0.0, 90.01, 5.0))
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def fit_patellar_track(osim: OsimModel, side: Side, description: ModelDescription,
+                       neutral_pose=(0.0,) * 6) -> PatellarTrackFit | None:
+    """The held patellar track (:func:`cosim.msk.model.patella_q`) that best follows the
+    patella of ``osim`` as its knee angle goes 0 to 90 deg (hip and ankle at 0).
+
+    The held track moves a patellar point with frame coordinates ``u`` to
+    ``x(th) = Rz(-th) p0 + Rz(-r th) u`` in the femoral knee frame (the patellar frame's origin
+    ``p0`` rides a circle about the flexion axis, the patella turns by ``r`` times the knee
+    flexion). The subject model's patella moves its points by its own joint's functions of the
+    knee angle (e.g. GC5's coupled patellofemoral joint). ``p0`` (sagittal x, y; z kept) and
+    ``r`` minimise the squared distance between the two over :data:`TRACK_ANGLES_RAD`, for the
+    leg's muscle points on the patella and the patella's origin, all placed at the zero pose
+    and mirrored like the muscles. None when the model has no patella of that leg or its
+    patella does not move with the knee angle (less than 1 mm at 60 deg; e.g. DM.osim's held
+    6-DOF patella): the description's track stays.
+    """
+    from scipy.optimize import least_squares
+
+    from cosim.msk.model import build_model
+
+    suffix = "r" if side is Side.RIGHT else "l"
+    body, knee = f"patella_{suffix}", f"knee_angle_{suffix}"
+    if body not in osim.bodies or knee not in osim.coordinates:
+        return None
+    mirror = np.diag([1.0, 1.0, 1.0 if side is Side.RIGHT else -1.0])
+    zero = {n: 0.0 for n in osim.coordinates}
+    g0 = osim.body_transforms(zero)
+    local = [p.location(osim._complete(zero)) for m in osim.muscles.values()
+             if m.name.endswith(f"_{suffix}") for p in m.path if p.body == body]
+    local = np.array(local + [np.zeros(3)])
+    lm = build_model(replace(description, muscles=()), neutral_pose)
+    data = lm.model.createData()
+    q = lm.neutral_q()
+    q[lm.patellofemoral] = 0.0
+    pin.forwardKinematics(lm.model, data, q)
+    f_frame = data.oMi[lm.joint_ids["patellofemoral"]].homogeneous  # ground_M_knee frame
+
+    def in_knee(ground_m_patella):
+        g = (ground_m_patella[:3, :3] @ local.T).T + ground_m_patella[:3, 3]
+        return (f_frame[:3, :3].T @ (mirror @ g.T - f_frame[:3, 3:4])).T
+
+    x0 = in_knee(g0[body])
+    targets = [in_knee(osim.body_transforms({**zero, knee: float(th)})[body])
+               for th in TRACK_ANGLES_RAD]
+    moved = np.abs(in_knee(osim.body_transforms({**zero, knee: np.radians(60.0)})[body])
+                   - x0).max()
+    if moved < 1e-3:
+        return None
+    z0 = float(description.patella_inferior_pole_m[2])
+
+    def residual(v):
+        p0 = np.array([v[0], v[1], z0])
+        return np.concatenate([((_rz(-th) @ p0) + (_rz(-v[2] * th) @ (x0 - p0).T).T - x).ravel()
+                               for th, x in zip(TRACK_ANGLES_RAD, targets, strict=True)])
+
+    start = [*description.patella_inferior_pole_m[:2], description.patella_flexion_ratio]
+    sol = least_squares(residual, start, xtol=1e-12, ftol=1e-12)
+    err = np.linalg.norm(sol.fun.reshape(-1, 3), axis=1)
+    return PatellarTrackFit(np.array([sol.x[0], sol.x[1], z0]), float(sol.x[2]),
+                            float(np.sqrt(np.mean(err ** 2))), float(err.max()))
+
+
 def with_osim_muscles(description: ModelDescription, osim: OsimModel, side: Side,
                       neutral_pose=(0.0,) * 6) -> ModelDescription:
-    """``description`` with the muscles of one leg of ``osim`` (see :func:`osim_muscles`)."""
+    """``description`` with the muscles of one leg of ``osim`` (see :func:`osim_muscles`) and,
+    where the subject model's patella moves with its knee angle, the held patellar track
+    fitted to it (:func:`fit_patellar_track`; logged), so that the knee-crossing muscles
+    travel with flexion as on the subject's own knee."""
+    fit = fit_patellar_track(osim, side, description, neutral_pose)
+    if fit is not None:
+        log.info("%s: held patellar track fitted to its patella over 0-90 deg knee flexion: "
+                 "tendon origin (%.1f, %.1f, %.1f) mm, flexion ratio %.3f; point error rms %.1f "
+                 "mm, max %.1f mm", osim.source, *(1e3 * fit.inferior_pole_m),
+                 fit.flexion_ratio, 1e3 * fit.rms_m, 1e3 * fit.max_m)
+        description = replace(description, patella_inferior_pole_m=fit.inferior_pole_m,
+                              patella_flexion_ratio=fit.flexion_ratio)
     mapping = osim_muscles(osim, side, description, neutral_pose)
     return replace(description, muscles=mapping.muscles,
                    source=f"{description.source} + muscles of {osim.source}")
