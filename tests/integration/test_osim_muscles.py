@@ -264,7 +264,8 @@ def test_gc5_tendons_are_compliant_and_keep_swing_fibres_physiological(gc5):
 
 def test_held_patella_follows_the_subject_models_patella(gc5, shared_file):
     """GC5's patella moves with its knee angle (a coupled joint): the held track fitted to it
-    follows its patellar points over 0-90 deg within a few mm, and the vastus lateralis then lengthens by 40-50 mm from 0 to 60 deg of flexion
+    follows its patellar points over 0-90 deg within a few mm, and the vastus lateralis then
+    lengthens by 40-50 mm from 0 to 60 deg of flexion
     (OpenSim 4.6 on GC5.osim: 44.0 mm, benchmarks/knee_axis_travel.py; the default track:
     61.8 mm). DM.osim's 6-DOF patella is held at its default (it does not move with the knee
     angle): no fit, the description's track stays."""

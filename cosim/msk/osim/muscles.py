@@ -30,8 +30,11 @@ OpenSim body, carried into the cosim segment by the same zero-pose placement as 
 Potential pitfalls: OpenSim cylinders are finite, these are infinite; where the subject model's
 knee translates with flexion (e.g. the walker knee), the cosim knee rotates its tibial points
 about its own axis, so knee moment arms differ somewhat away from extension (at full extension
-the knee-flexion moment arms of GC5's quadriceps are 58 mm here against OpenSim's 42-49 mm,
-docs/msk.md). A conditional or moving point on the knee angle takes it positive in flexion (the
+the knee-flexion moment arms of GC5's quadriceps are 50 mm here against OpenSim's 42-49 mm,
+docs/msk.md). The held patella follows a circle about the flexion axis
+(:func:`fit_patellar_track` fits it to the subject model's patella where that moves with the
+knee angle); a patella with its own held coordinates (DM.osim) keeps the description's track.
+A conditional or moving point on the knee angle takes it positive in flexion (the
 Rajagopal / GC5 convention of the trial loaders); a model whose knee angle is negative in
 flexion (gait2392) would have its ranges and functions read with the wrong sign. The points'
 Pinocchio OP_FRAMEs stay at a moving point's zero-pose location.
