@@ -537,6 +537,10 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
                     "corners are in %s); not checked", pre.name, c3d_path)
         return None
     c3d, table = read_c3d(c3d_path), read_trc(markers_path)
+    ik_t = pre.ik.time_s
+    if table.n_frames != len(ik_t) or np.abs(table.time_s - ik_t).max() > 0.5 / table.rate_Hz:
+        raise InputError(f"the marker table's {table.n_frames} frames are not the times of the "
+                         f"kinematics {pre.ik.source} ({len(ik_t)} rows)", table.source)
     if not len(c3d.plate_corners_m):
         raise InputError("no FORCE_PLATFORM:CORNERS: the plates' outlines are unknown",
                          str(c3d_path))
@@ -549,6 +553,8 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
         raise InputError(f"none of the {foot.value} foot's markers {list(names.get(other, ()))}"
                          " is in the file", table.source)
     p = np.stack([table.markers[n] for n in present], axis=1)
+    ev = pre.events
+    in_cycle = (table.time_s >= ev.heel_strike_1_s) & (table.time_s <= ev.heel_strike_2_s)
     flagged = np.zeros(table.n_frames, dtype=bool)
     contacts: list[ForeignContact] = []
     for spec in pre.specs:
@@ -560,14 +566,11 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
                              f"plate outline of {c3d_path}", pre.kin.source)
         fy = np.interp(table.time_s, pre.kin.time_s, force[:, 1], left=0.0, right=0.0)
         hits = other_foot_on_plate(table.time_s, p, fy, corners[k], pre.floor_y, rule,
-                                   threshold_N)
-        ev = pre.events
-        in_cycle = (table.time_s >= ev.heel_strike_1_s) & (table.time_s <= ev.heel_strike_2_s)
-        hits &= in_cycle[:, None]
+                                   threshold_N) & in_cycle[:, None]
         flagged |= hits.any(axis=1)
         contacts += contact_spans(table.time_s, hits, present, spec.name, foot)
+    cycle = ev.heel_strike_2_s - ev.heel_strike_1_s
     for c in contacts:
-        cycle = ev.heel_strike_2_s - ev.heel_strike_1_s
         log.warning("%s: plate %r of the %s foot is also touched by the %s foot from %.3f to "
                     "%.3f s (%.1f-%.1f %% of the cycle; markers %s): those frames' ground "
                     "reaction is not the limb's own", pre.name, c.plate, pre.side.value,
@@ -579,7 +582,8 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
 
 def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
              max_truncation: float, rule: ForeignContactRule | None = None) -> _Prepared:
-    """Read one Grand Challenge trial's three files and find its gait cycle."""
+    """Read one Grand Challenge trial's three files and find its gait cycle; with ``rule``,
+    flag the frames where the other foot stands on the instrumented foot's plates."""
     if subject not in GRAND_CHALLENGE_SUBJECTS:
         raise InputError(f"unknown subject {subject!r}; known: {sorted(GRAND_CHALLENGE_SUBJECTS)}",
                          "load_grand_challenge_trial")
