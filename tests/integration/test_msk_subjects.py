@@ -56,6 +56,15 @@ def test_jw_right_cycle_from_c3d(jw):
     assert rms < 20.0
 
 
+def test_other_foot_check_of_the_marker_trials(dm, jw):
+    """JW's plates come from its C3D file (corners known): plates 2 and 3, the right foot's,
+    are checked against the left foot's model markers and no frame is flagged. DM's plates
+    come from an .sto table without plate geometry: not checked (None)."""
+    assert jw.foreign_contact is not None and not jw.foreign_contact.any()
+    assert "other foot on the plates: never" in jw.notes
+    assert dm.foreign_contact is None and dm.own_grf.all()
+
+
 def test_jw_measured_contact_loads(shared_file):
     """101 rows, compressive, total = medial + lateral, peak total ~ 2.4 BW of a 66 kg subject."""
     m, t = read_contact_loads(shared_file("kneeloads/JW/contact_loads/"

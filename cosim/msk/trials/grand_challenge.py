@@ -545,30 +545,42 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
         raise InputError("no FORCE_PLATFORM:CORNERS: the plates' outlines are unknown",
                          str(c3d_path))
     r, t, _ = lab_to_ground(c3d.markers, table)
-    corners = c3d.plate_corners_m @ r.T + t
     other = "r" if side_suffix(pre.side) == "l" else "l"
-    foot = Side.RIGHT if other == "r" else Side.LEFT
     present = [n for n in names.get(other, ()) if n in table.markers]
     if not present:
-        raise InputError(f"none of the {foot.value} foot's markers {list(names.get(other, ()))}"
-                         " is in the file", table.source)
-    p = np.stack([table.markers[n] for n in present], axis=1)
+        raise InputError(f"none of the other foot's markers {list(names.get(other, ()))} is "
+                         "in the file", table.source)
+    return _flag_other_foot(pre, c3d.plate_corners_m @ r.T + t, table.time_s,
+                           np.stack([table.markers[n] for n in present], axis=1), present,
+                           rule, threshold_N, str(c3d_path))
+
+
+def _flag_other_foot(pre: _Prepared, corners_m, time_s, markers_m, names, rule: ForeignContactRule,
+                    threshold_N: float, plates_source: str) -> _OtherFoot:
+    """The other-foot check of a prepared trial: ``corners_m`` (plates, 4, 3) plate outlines and
+    ``markers_m`` (n, k, 3) the other foot's markers (``names``) at the kinematics' times
+    ``time_s``, both in the ground frame [m]; each plate applied to the instrumented foot is the
+    outline holding its centres of pressure wherever it carries at least 10 % of its peak
+    vertical force. Spans are logged."""
+    foot = Side.LEFT if pre.side is Side.RIGHT else Side.RIGHT
+    corners_m, p = np.asarray(corners_m, float), np.asarray(markers_m, float)
     ev = pre.events
-    in_cycle = (table.time_s >= ev.heel_strike_1_s) & (table.time_s <= ev.heel_strike_2_s)
-    flagged = np.zeros(table.n_frames, dtype=bool)
+    in_cycle = (time_s >= ev.heel_strike_1_s) & (time_s <= ev.heel_strike_2_s)
+    flagged = np.zeros(len(time_s), dtype=bool)
     contacts: list[ForeignContact] = []
     for spec in pre.specs:
         force, point, _ = applied_wrench(pre.kin, spec)
-        loaded = force[:, 1] >= threshold_N
-        k = plate_of_points(corners, point[loaded])
+        # the centre of pressure is noisy at light load (JW og3: 25-59 N outside plate 2)
+        loaded = force[:, 1] >= max(threshold_N, 0.1 * force[:, 1].max())
+        k = plate_of_points(corners_m, point[loaded])
         if k is None:
             raise InputError(f"the centre of pressure of {spec.name!r} does not stay on one "
-                             f"plate outline of {c3d_path}", pre.kin.source)
-        fy = np.interp(table.time_s, pre.kin.time_s, force[:, 1], left=0.0, right=0.0)
-        hits = other_foot_on_plate(table.time_s, p, fy, corners[k], pre.floor_y, rule,
+                             f"plate outline of {plates_source}", pre.kin.source)
+        fy = np.interp(time_s, pre.kin.time_s, force[:, 1], left=0.0, right=0.0)
+        hits = other_foot_on_plate(time_s, p, fy, corners_m[k], pre.floor_y, rule,
                                    threshold_N) & in_cycle[:, None]
         flagged |= hits.any(axis=1)
-        contacts += contact_spans(table.time_s, hits, present, spec.name, foot)
+        contacts += contact_spans(time_s, hits, tuple(names), spec.name, foot)
     cycle = ev.heel_strike_2_s - ev.heel_strike_1_s
     for c in contacts:
         log.warning("%s: plate %r of the %s foot is also touched by the %s foot from %.3f to "
@@ -577,7 +589,7 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
                     foot.value, c.start_s, c.end_s,
                     100 * (c.start_s - ev.heel_strike_1_s) / cycle,
                     100 * (c.end_s - ev.heel_strike_1_s) / cycle, ", ".join(c.markers))
-    return _OtherFoot(table.time_s, flagged, tuple(contacts))
+    return _OtherFoot(np.asarray(time_s, float), flagged, tuple(contacts))
 
 
 def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
@@ -604,7 +616,7 @@ def _prepare(data_dir, subject: str, trial: str, threshold_N: float,
                                  subj.walk_along_x, None, subj.hold, subj.place_markers,
                                  subj.landmarks, subj.coordinate_map, subj.hip_clusters)
         return prepare_marker_trial(files, subj.side, subj.body_mass_kg, name, threshold_N,
-                                    max_truncation)[0]
+                                    max_truncation, other_foot=rule)[0]
     paths = grand_challenge_trial_files(root, subject, trial)
     ik, kin = read_mot(paths["ik"]), read_mot(paths["kinetics"])
     xml = read_external_loads(paths["external_loads"])

@@ -35,13 +35,20 @@ from cosim.msk.subject.ik import IkResult, IkSettings, solve_ik
 from cosim.msk.subject.ik_model import IkModel, build_ik_model
 from cosim.msk.subject.joint_centres import functional_hip_locations
 from cosim.msk.subject.scaling import placed_markers
-from cosim.msk.trials.grand_challenge import GrfFilter, _build_trial, _prepare_tables
+from cosim.msk.trials.foot_contact import DEFAULT_RULE, ForeignContactRule
+from cosim.msk.trials.grand_challenge import (
+    GrfFilter,
+    _build_trial,
+    _flag_other_foot,
+    _prepare_tables,
+)
 from cosim.msk.trials.plates import (
     check_plates_under_feet,
     foot_marker_tracks,
     plates_from_c3d,
     step_body_mass_kg,
 )
+from cosim.msk.trials.readers.c3d import read_c3d
 from cosim.msk.trials.readers.external_loads import read_external_loads
 from cosim.msk.trials.readers.markers import (
     LAB_FRAMES,
@@ -199,8 +206,10 @@ def ik_coordinate_table(result: IkResult, coordinate_map: dict[str, str]) -> Mot
 
 def _plates(files: MarkerTrialFiles, model: IkModel, result: IkResult, ground_R_lab,
             side: Side, threshold_N: float):
-    """(force table, ExternalLoads) of the trial, each foot plate checked under its foot."""
+    """(force table, ExternalLoads, foot tracks, C3D with the plates or None) of the trial,
+    each foot plate checked under its foot."""
     tracks = foot_marker_tracks(model, result)
+    c3d = None
     if files.grf is not None:
         if files.walk_along_x:
             raise InputError("walk_along_x turns the markers only: not usable with a "
@@ -213,18 +222,22 @@ def _plates(files: MarkerTrialFiles, model: IkModel, result: IkResult, ground_R_
         c3d = files.plates_c3d or files.markers
         table, xml = plates_from_c3d(c3d, ground_R_lab, tracks, threshold_N)
     check_plates_under_feet(table, xml, tracks, threshold_N)
-    return table, xml
+    return table, xml, tracks, c3d
 
 
 def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: float | None,
                          name: str | None = None, threshold_N: float = 20.0,
-                         max_truncation: float = 0.08, model: IkModel | None = None):
+                         max_truncation: float = 0.08, model: IkModel | None = None,
+                         other_foot: ForeignContactRule | None = None):
     """IK, ground reaction and gait events of a marker trial; returns the prepared trial of
     :mod:`cosim.msk.trials.grand_challenge` and the IK result. ``body_mass_kg`` None: from the
-    plates over one step (:func:`cosim.msk.trials.plates.step_body_mass_kg`)."""
+    plates over one step (:func:`cosim.msk.trials.plates.step_body_mass_kg`). With
+    ``other_foot`` and the plates from a C3D file (their corners), the frames where the other
+    foot's model markers stand on the instrumented foot's plates are flagged
+    (:mod:`cosim.msk.trials.foot_contact`)."""
     model, result, ground_R_lab = marker_trial_ik(files, model)
     ik = ik_coordinate_table(result, files.coordinate_map)
-    table, xml = _plates(files, model, result, ground_R_lab, side, threshold_N)
+    table, xml, tracks, c3d = _plates(files, model, result, ground_R_lab, side, threshold_N)
     if body_mass_kg is None:
         body_mass_kg, step = step_body_mass_kg(table, xml, threshold_N)
         log.info("%s: body mass %.1f kg from the vertical ground reaction over the step "
@@ -236,13 +249,21 @@ def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: floa
              f"{1e3 * np.mean(rms):.1f} mm, max {1e3 * np.max(rms):.1f} mm, "
              f"{int(result.converged.sum())}/{len(rms)} frames converged; body mass "
              f"{body_mass_kg:.1f} kg")
-    return replace(pre, notes=pre.notes + notes), result
+    pre = replace(pre, notes=pre.notes + notes)
+    if other_foot is not None and c3d is not None:
+        corners = read_c3d(c3d).plate_corners_m @ np.asarray(ground_R_lab, float).T
+        other = "l" if side is Side.RIGHT else "r"
+        pre = replace(pre, other_foot=_flag_other_foot(
+            pre, corners, tracks.time_s, tracks.positions[other], tracks.names[other],
+            other_foot, threshold_N, str(c3d)))
+    return pre, result
 
 
 def load_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: float | None,
                       name: str | None = None, n_frames: int = 101, threshold_N: float = 20.0,
                       grf_filter: GrfFilter | None = None, max_truncation: float = 0.08,
-                      model: IkModel | None = None) -> GaitTrial:
+                      model: IkModel | None = None,
+                      other_foot: ForeignContactRule = DEFAULT_RULE) -> GaitTrial:
     """One gait cycle of the ``side`` leg from a marker trial (module docstring).
 
     Parameters
@@ -253,12 +274,13 @@ def load_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: float |
     name : trial name (default: the marker file's stem).
     grf_filter : default :class:`~cosim.msk.trials.grand_challenge.GrfFilter` ().
     model : a prebuilt IK model of ``files.model`` (reuse across trials).
+    other_foot : the rule of the other-foot check, run when the plates come from a C3D file.
     Other parameters as :func:`cosim.msk.trials.grand_challenge.load_grand_challenge_trial`.
     """
     if n_frames < 2:
         raise InputError(f"n_frames must be at least 2, got {n_frames}", "n_frames")
     pre, _ = prepare_marker_trial(files, side, body_mass_kg, name, threshold_N, max_truncation,
-                                  model)
+                                  model, other_foot)
     return _build_trial(pre, n_frames, grf_filter or GrfFilter(), threshold_N)
 
 

@@ -20,7 +20,7 @@ must be about the vertical (horizontal components at most 1 N m + 1 mm x |F|: a 
 pressure on the plate surface leaves no horizontal couple).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,11 +42,12 @@ _FOOT_BODIES = ("calcn", "talus", "toes")
 @dataclass(frozen=True)
 class FootTracks:
     """Model foot markers placed by the IK: ``positions[s]`` (n, k, 3) [m], ground frame, for
-    ``s`` in ``"r"``, ``"l"``; ``time_s`` (n,) [s]."""
+    ``s`` in ``"r"``, ``"l"``, named by ``names[s]``; ``time_s`` (n,) [s]."""
 
     source: str
     time_s: NDArray[np.float64]
     positions: dict[str, NDArray[np.float64]]
+    names: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def at(self, suffix: str, t: NDArray[np.float64]) -> NDArray[np.float64]:
         """(m, k, 3) positions of one foot's markers at times ``t`` (linear interpolation)."""
@@ -60,7 +61,7 @@ class FootTracks:
 def foot_marker_tracks(model: IkModel, result: IkResult) -> FootTracks:
     """The model markers on each foot's bodies at every IK frame."""
     body_of = {n: m.body for n, m in model.osim.markers.items()}
-    positions = {}
+    positions, names = {}, {}
     for s in ("r", "l"):
         idx = np.array([k for k, n in enumerate(model.marker_names)
                         if body_of[n] in {f"{b}_{s}" for b in _FOOT_BODIES}], dtype=np.int64)
@@ -68,7 +69,8 @@ def foot_marker_tracks(model: IkModel, result: IkResult) -> FootTracks:
             raise InputError(f"the model has no markers on the {s} foot bodies "
                              f"{[f'{b}_{s}' for b in _FOOT_BODIES]}", model.osim.source)
         positions[s] = np.stack([model.marker_positions(c, idx) for c in result.values])
-    return FootTracks(result.source, result.time_s, positions)
+        names[s] = tuple(model.marker_names[k] for k in idx)
+    return FootTracks(result.source, result.time_s, positions, names)
 
 
 def _foot_of(body: str) -> str | None:
