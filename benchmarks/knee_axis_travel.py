@@ -9,13 +9,16 @@ model's twelve knee coordinates (tibiofemoral and patellofemoral) are set, frame
 that the tibia and the patella move relative to the femur as a chosen kinematics says, and the
 muscle-tendon lengths come from cosim's own path code (wraps included):
 
-* ``cosim``: the cosim hinge and held patella (what the `osim` configuration uses);
+* ``cosim``: the cosim hinge and held patella (what the `osim` configuration uses: the held
+  track fitted to GC5's patella, ``fit_patellar_track``); ``cosim, default track``: the same
+  with the generic description's track (before the fit);
 * ``GC5 axis``: flexion about GC5's walker-knee flexion axis (its first rotation, through the
   joint origin; secondary rotations and translations left out), GC5's patella;
 * ``GC5 knee``: GC5's full walker knee and its patella;
 * ``hinge + GC5 patella``: the cosim hinge with GC5's patella;
 * ``GC5 knee + held patella``, ``GC5 axis + held patella``: GC5's tibia (full, or its flexion
-  axis only) with the cosim patellar track.
+  axis only) with the cosim patellar track (fitted); ``GC5 axis + default track``: GC5's flexion
+  axis with the generic description's track.
 
 OpenSim 4.6 (PyPI ``opensim``, run in a subprocess: its wheel cannot share a process with
 cosim) gives the reference lengths at the same knee angles (every other coordinate 0). Printed:
@@ -26,6 +29,7 @@ changes a model. Run: ``python benchmarks/knee_axis_travel.py [DATA_DIR]``.
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -35,9 +39,10 @@ from cosim.core.data_dir import find_data_dir
 from cosim.core.frames import Side
 from cosim.implant.parametric import build_implant
 from cosim.msk.knee_cycle import MskSettings, model_for_trial
-from cosim.msk.model import tibiofemoral_q
+from cosim.msk.model import build_model, tibiofemoral_q
+from cosim.msk.model_description import load_model_description
 from cosim.msk.muscles.geometry import muscle_lengths
-from cosim.msk.osim.muscles import subject_model_settings
+from cosim.msk.osim.muscles import osim_muscles, subject_model_settings
 from cosim.msk.osim.reader import read_osim
 from cosim.msk.trials.generic_gait import generic_gait
 from cosim.msk.validation.ps import GC5_OSIM
@@ -115,8 +120,13 @@ def main(argv) -> int:
     path = root / GC5_OSIM
     osim = read_osim(path)
     implant = build_implant(element_size=2e-3)
-    lm = model_for_trial(generic_gait(75.0, 11, side), implant.neutral_pose,
-                         MskSettings(**subject_model_settings(path, side)))
+    settings = MskSettings(**subject_model_settings(path, side))
+    lm = model_for_trial(generic_gait(75.0, 11, side), implant.neutral_pose, settings)
+    d = load_model_description(settings.model_path).scaled(
+        75.0, settings.height_m, settings.segment_lengths_m, settings.joint_locations_m)
+    plain = build_model(replace(d, muscles=osim_muscles(osim, side, d,
+                                                        implant.neutral_pose).muscles),
+                        implant.neutral_pose)
     data = lm.model.createData()
     names = list(lm.muscle_names)
     pick = [names.index(m) for m in MUSCLES]
@@ -125,8 +135,10 @@ def main(argv) -> int:
     tib, pat = lm.joint_ids["tibiofemoral"], lm.joint_ids["patellofemoral"]
     tib0 = data.oMi[tib].homogeneous.copy()
     pat0 = data.oMi[pat].homogeneous.copy()
-    lengths = {k: {} for k in ("cosim", "GC5 axis + held patella", "GC5 axis", "GC5 knee",
-                               "hinge + GC5 patella", "GC5 knee + held patella")}
+    lengths = {k: {} for k in ("cosim, default track", "GC5 axis + default track", "cosim",
+                               "GC5 axis + held patella",
+                               "GC5 axis", "GC5 knee", "hinge + GC5 patella",
+                               "GC5 knee + held patella")}
     worst = 0.0
     for deg in ANGLES_DEG:
         th = np.radians(deg)
@@ -135,9 +147,15 @@ def main(argv) -> int:
         hinge = q0.copy()
         hinge[lm.tibiofemoral] = tibiofemoral_q(pose)
         hinge[lm.patellofemoral] = lm.held_patella(np.array([th]))[0]
+        q_plain = hinge.copy()
+        q_plain[plain.patellofemoral] = plain.held_patella(np.array([th]))[0]
+        lengths["cosim, default track"][deg] = muscle_lengths(plain, q_plain)[pick]
         mo = _motions(osim, suffix, deg)
         full, e1 = _solve(lm, data, hinge, lm.tibiofemoral, tib, mo["tibia"] @ tib0)
         axis, e2 = _solve(lm, data, hinge, lm.tibiofemoral, tib, mo["tibia_axis"] @ tib0)
+        axis_plain = axis.copy()
+        axis_plain[plain.patellofemoral] = q_plain[plain.patellofemoral]
+        lengths["GC5 axis + default track"][deg] = muscle_lengths(plain, axis_plain)[pick]
         gp, e3 = _solve(lm, data, hinge, lm.patellofemoral, pat, mo["patella"] @ pat0)
         worst = max(worst, e1, e2, e3)
         both = full.copy()
