@@ -20,9 +20,17 @@ ends at the QP's unique optimum in finitely many steps; from the previous soluti
 nearby problem (the next frame, the FDK's next residual) the working set rarely changes and
 one or two ``k x k`` solves suffice. Inactive muscles get exactly zero force and the
 equilibrium holds to round-off.
+
+Coupled rows (the FDK knee's joint solve, COMAK-style: Smith et al. 2016). With ``coupled =
+(G, J, b, W)`` the unknowns gain a free step ``d`` (n,) with the proximal cost ``1/2 d^T W d``
+(``W`` diagonal, positive) and the rows ``G a + J d = b`` (``G`` (s, m), ``J`` (s, n) of full row
+rank): the linearised secondary equilibrium of the knee. ``B = [[A, I, 0], [G, 0, J]]`` and
+``H = diag(2 w, 2 / r_opt^2, W)``; the method is unchanged, the system ``(k + s) x (k + s)``,
+still regular for any working set because ``r`` and ``d`` are always free and ``J`` has full
+row rank; the start is made feasible by ``d = J^+ (b - G a0)``.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,12 +41,16 @@ __all__ = ["QpSolution", "solve_recruitment_qp"]
 @dataclass(frozen=True)
 class QpSolution:
     """Activations (m,) in [0, 1], reserves (k,) [N m], the number of equality-constrained
-    solves and whether the KKT conditions were met."""
+    solves and whether the KKT conditions were met; with coupled rows the step ``d`` (n,), and
+    the equality rows' multipliers ``multiplier`` (k + s,) of the last solve (stationarity:
+    ``H x = B^T lam + g``, ``g`` the bound multipliers)."""
 
     activation: NDArray[np.float64]
     reserve_Nm: NDArray[np.float64]
     iterations: int
     success: bool
+    step: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    multiplier: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
 
 def _equality_optimum(b_mat, h, t, x, free):
@@ -53,7 +65,8 @@ def _equality_optimum(b_mat, h, t, x, free):
 
 def solve_recruitment_qp(a_mat: ArrayLike, tau: ArrayLike, weights: ArrayLike,
                          reserve_optimal_torque_Nm: ArrayLike,
-                         start: ArrayLike | None = None) -> QpSolution:
+                         start: ArrayLike | None = None,
+                         coupled: tuple | None = None) -> QpSolution:
     """Solve ``min sum w a^2 + |r / r_opt|^2`` s.t. ``A a + r = tau``, ``0 <= a <= 1``.
 
     Parameters
@@ -64,6 +77,8 @@ def solve_recruitment_qp(a_mat: ArrayLike, tau: ArrayLike, weights: ArrayLike,
     reserve_optimal_torque_Nm : ``r_opt``, one for all reserves or (k,) one per reserve [N m].
     start : (m,) activations in [0, 1] to start from (default all 0); activations at a bound
         start in the working set.
+    coupled : ``(G (s, m), J (s, n), b (s,), W (n,))``: also the free step ``d`` with the cost
+        ``1/2 d^T diag(W) d`` and the rows ``G a + J d = b`` (module docstring); default none.
     """
     a_mat = np.asarray(a_mat, dtype=float)
     t = np.asarray(tau, dtype=float)
@@ -73,11 +88,19 @@ def solve_recruitment_qp(a_mat: ArrayLike, tau: ArrayLike, weights: ArrayLike,
               2.0 / np.broadcast_to(np.asarray(reserve_optimal_torque_Nm, dtype=float), (k,)) ** 2]
     b_mat = np.hstack([a_mat, np.eye(k)])
     x = np.r_[a0, t - a_mat @ a0]
-    lower = np.r_[a0 <= 0.0, np.zeros(k, dtype=bool)]
-    upper = np.r_[a0 >= 1.0, np.zeros(k, dtype=bool)]
-    bound_lo = np.r_[np.zeros(m), np.full(k, -np.inf)]
-    bound_hi = np.r_[np.ones(m), np.full(k, np.inf)]
-    ok, its = False, 0
+    n = 0
+    if coupled is not None:
+        g_mat, j_mat, rhs, prox = (np.asarray(c, dtype=float) for c in coupled)
+        s, n = j_mat.shape
+        h = np.r_[h, prox]
+        b_mat = np.block([[b_mat, np.zeros((k, n))], [g_mat, np.zeros((s, k)), j_mat]])
+        x = np.r_[x, np.linalg.lstsq(j_mat, rhs - g_mat @ a0, rcond=None)[0]]
+        t = np.r_[t, rhs]
+    lower = np.r_[a0 <= 0.0, np.zeros(k + n, dtype=bool)]
+    upper = np.r_[a0 >= 1.0, np.zeros(k + n, dtype=bool)]
+    bound_lo = np.r_[np.zeros(m), np.full(k + n, -np.inf)]
+    bound_hi = np.r_[np.ones(m), np.full(k + n, np.inf)]
+    ok, its, lam = False, 0, np.zeros(len(t))
     while its < 4 * (m + k):
         its += 1
         free = ~(lower | upper)
@@ -103,4 +126,4 @@ def solve_recruitment_qp(a_mat: ArrayLike, tau: ArrayLike, weights: ArrayLike,
             break
         lower[j] = upper[j] = False
     a = np.clip(x[:m], 0.0, 1.0)
-    return QpSolution(a, t - a_mat @ a, its, ok)
+    return QpSolution(a, t[:k] - a_mat @ a, its, ok, x[m + k:], lam)
