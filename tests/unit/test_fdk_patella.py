@@ -185,7 +185,6 @@ def test_linearised_patella_gives_the_differenced_jacobian():
     at the base state."""
     from cosim.contact import ContactSettings, evaluate_patellofemoral
     from cosim.implant import fit_trochlea
-    from cosim.msk.fdk import solver
 
     lm = build_model(neutral_pose=NEUTRAL)
     button, _ = patellar_geometry()
@@ -211,8 +210,8 @@ def test_linearised_patella_gives_the_differenced_jacobian():
     assert ev.pf_contact.n_active > 5
     with knee.linearised_patella(ev.pf_contact):
         np.testing.assert_array_equal(fn(z).residual, ev.residual)
-    exact = solver._fd_jacobian(knee, fn, z, ev.residual)
-    linear = solver._fd_jacobian(knee, fn, z, ev.residual, pf_base=ev.pf_contact)
+    exact = knee.differenced_jacobian(fn, z, ev.residual)
+    linear = knee.differenced_jacobian(fn, z, ev.residual, pf_base=ev.pf_contact)
     assert np.max(np.abs(linear - exact)) < 1e-3 * np.max(np.abs(exact))
     assert not knee.secant  # the analytic condyles give no stiffness: differenced Jacobians
 

@@ -47,8 +47,8 @@ from cosim.msk.model_description import ModelDescription, load_model_description
 from cosim.msk.muscles.geometry import muscle_geometry, muscle_joint_forces
 from cosim.msk.recruitment.optimisation import FrameSolution, StaticOptimisation
 
-__all__ = ["FdkKnee", "LinearisedContact", "LinearisedPatellofemoral", "joint_line_height",
-           "patellar_geometry", "quadriceps_preload"]
+__all__ = ["FdkKnee", "Linearisation", "LinearisedContact", "LinearisedPatellofemoral",
+           "joint_line_height", "patellar_geometry", "quadriceps_preload"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,32 @@ class LinearisedPatellofemoral:
     @property
     def force_total_N(self) -> float:
         return float(np.linalg.norm(self.force_N))
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """What the joint solve (:mod:`cosim.msk.fdk.joint`) needs at one knee state: the
+    residual without recruited tensions and its exact dependence on them, and the actuated
+    DOFs' recruitment problem there.
+
+    Attributes
+    ----------
+    z : the state (11,) or (6,).
+    passive : :class:`Evaluation` with no recruited tension (the fixed ones act).
+    residual_per_N : (n, m) ``dr/dF``: the residual with tensions ``F`` is
+        ``passive.residual + residual_per_N F`` exactly (ideal muscles: the tensions enter the
+        RNEA as external wrenches, linearly) [m or -].
+    moment_arms : (k, m) of the actuated DOFs [m or -] and ``tau`` (k,) the generalised forces
+        they balance [N m or N] (:meth:`FdkKnee.recruit`'s problem).
+    loads : the state's passive loads (for :meth:`FdkKnee.evaluation_with`).
+    """
+
+    z: NDArray[np.float64]
+    passive: Evaluation
+    residual_per_N: NDArray[np.float64]
+    moment_arms: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    loads: tuple
 
 
 def _expanded_pf(c0, m0: NDArray[np.float64], m: NDArray[np.float64]) -> LinearisedPatellofemoral:
@@ -244,6 +270,8 @@ class FdkKnee:
         self.sign = TIBIOFEMORAL_SIGN
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
+        # solver events per cycle: differenced Jacobians, coupled fallbacks
+        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         # the muscle tensions each stored Jacobian was formed with (free patella)
         self.jacobian_force: dict = {}
@@ -299,6 +327,30 @@ class FdkKnee:
         stiffness (:meth:`linearised_contact`, :meth:`linearised_patella`)."""
         return (self.differentiable and self.settings.secant_jacobian
                 and (not self.patella_free or bool(self._pf_stiffness)))
+
+    def block(self, block) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(indices into z, rows of r) of a block: None all unknowns, "tf" or "pf"."""
+        n = len(self.free)
+        rows = {None: np.arange(n), "tf": np.arange(self.n_tf),
+                "pf": np.arange(self.n_tf, n)}[block]
+        return self.free[rows], rows
+
+    def differenced_jacobian(self, fn, z, r0, block=None, pf_base=None) -> NDArray[np.float64]:
+        """dr/dz of a block by forward differences of ``fn`` (state -> :class:`Evaluation`)
+        from ``r0 = fn(z).residual``; the tibiofemoral contact enters through its analytic
+        Jacobian where it has one (:meth:`linearised_contact`), and so does the patellofemoral
+        one, given its result ``pf_base`` at ``z`` (:meth:`linearised_patella`). Counted in
+        ``counts["differenced_jacobians"]``."""
+        var, rows = self.block(block)
+        h = self.fd_step[rows]
+        jac = np.zeros((len(rows), len(rows)))
+        self.counts["differenced_jacobians"] += 1
+        with self.linearised_contact(z[:6]), self.linearised_patella(pf_base):
+            for j in range(len(rows)):
+                p = z.copy()
+                p[var[j]] += h[j]
+                jac[:, j] = (fn(p).residual[rows] - r0[rows]) / h[j]
+        return jac
 
     # -- the patella ----------------------------------------------------------------------
     def held_xi(self, flexion: float) -> NDArray[np.float64]:
@@ -649,6 +701,16 @@ class FdkKnee:
             ext = ext + muscle_joint_forces(lm, data, geo, self.fixed_force)
         tau = pin.rnea(lm.model, data, q, v, a, [pin.Force(w[:3], w[3:]) for w in ext])
         t0 = self.timer.add("dynamics", t0)
+        arms, tau_act = self._actuated(tau, geo, maps, c)
+        sol = self.recruitment.solve(arms, tau_act)
+        self.timer.add("recruitment", t0)
+        return sol, loads
+
+    def _actuated(self, tau, geo, maps, c):
+        """The actuated DOFs' moment arms (k, m) and the generalised forces (k,) the muscles
+        balance, from the RNEA forces ``tau`` without recruited tensions (with a free patella
+        the knee-flexion row is the reduced one at fixed ``xi``; less the contact's flexion
+        moment)."""
         tau_act = np.array(tau[self.actuated])
         arms = np.array(geo.moment_arms[self.actuated])
         if maps is not None:
@@ -657,6 +719,28 @@ class FdkKnee:
             arms[self._flex_act] += d_flex @ geo.moment_arms[self.pf]
         q_c = np.asarray(c.generalised_force, dtype=float)
         tau_act[self._flex_act] -= self.sign[0] * q_c[0]
-        sol = self.recruitment.solve(arms, tau_act)
-        self.timer.add("recruitment", t0)
-        return sol, loads
+        return arms, tau_act
+
+    def linearise(self, q_frame, v, a, grf, z) -> Linearisation:
+        """The state's :class:`Linearisation`: one state evaluation with the muscles' moment
+        arms; ``residual_per_N`` is ``-`` the moment arms reduced to the solved unknowns as
+        the residual reduces the joint forces (the muscles supply ``R F``, which the RNEA's
+        required joint forces lose)."""
+        loads = self._passive_loads(q_frame, grf, z, jacobians=True)
+        passive = self._evaluation(z, v, a, loads, None)
+        geo, maps = loads[2], loads[1]
+        arms_all = -np.asarray(geo.moment_arms, dtype=float)
+        g_pose = self.sign[:, None] * arms_all[self.tf]
+        per_n = g_pose[SECONDARY]
+        if maps is not None:
+            dxi, dpose = maps
+            per_n = np.vstack([(g_pose + dpose.T @ arms_all[self.pf])[SECONDARY],
+                               dxi.T @ arms_all[self.pf]])
+        arms, tau_act = self._actuated(passive.tau, geo, maps, loads[4])
+        return Linearisation(np.array(z, dtype=float), passive, per_n, arms, tau_act, loads)
+
+    def evaluation_with(self, lin: Linearisation, v, a, muscle_force) -> Evaluation:
+        """:meth:`evaluate` at a linearised state with the recruited tensions ``muscle_force``
+        (m,) [N], from its passive loads (one RNEA)."""
+        return self._evaluation(lin.z, v, a, (*lin.loads[:-1], time.perf_counter()),
+                                muscle_force)

@@ -117,6 +117,8 @@ class FdkResult:
     contact_generalised_force : (n, 6) the tibiofemoral contact's generalised force on the
         femur at the solution, conjugate to the pose [N m, N] (what
         :func:`equilibrium_loading` hands the contact stage).
+    solver_counts : events of the cycle's solve: ``differenced_jacobians`` (forward-difference
+        Jacobians formed), ``coupled_fallbacks`` (frames that reached the coupled LM).
     """
 
     time_s: NDArray
@@ -151,6 +153,7 @@ class FdkResult:
     patellofemoral_peak_pressure_Pa: NDArray | None = None
     patellofemoral_area_m2: NDArray | None = None
     contact_generalised_force: NDArray | None = None
+    solver_counts: dict = field(default_factory=dict)
 
     def __post_init__(self):
         freeze_arrays(self)

@@ -13,11 +13,11 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from cosim.core.errors import InputError
+from cosim.core.errors import InputError, parse_enum
 from cosim.msk.ligaments import LigamentSet, load_ligaments
 
-__all__ = ["ROTATIONAL", "SECONDARY", "DifferentiableContact", "FdkFrameStatus", "FdkSettings",
-           "PatellofemoralContact", "TibiofemoralContact"]
+__all__ = ["ROTATIONAL", "SECONDARY", "DifferentiableContact", "FdkFrameStatus", "FdkScheme",
+           "FdkSettings", "PatellofemoralContact", "TibiofemoralContact"]
 
 SECONDARY = np.array([1, 2, 3, 4, 5])  # adduction, internal, anterior, superior, lateral
 ROTATIONAL = np.array([True, True, False, False, False])  # of SECONDARY
@@ -60,6 +60,13 @@ class PatellofemoralContact(Protocol):
 
     def __call__(self, femur_M_patella: NDArray[np.float64]): ...
 
+
+
+class FdkScheme(Enum):
+    """How a frame couples the muscle recruitment with the secondary equilibrium."""
+
+    ALTERNATION = "alternation"  # recruitment, then Newton at held tensions, repeated
+    JOINT = "joint"  # one QP per iteration in (activations, reserves, step): cosim.msk.fdk.joint
 
 
 class FdkFrameStatus(Enum):
@@ -122,6 +129,14 @@ class FdkSettings:
     ligaments : the bundles (None: the built-in set, :func:`cosim.msk.ligaments.load_ligaments`).
     excluded_ligaments : bundle or group names left out (e.g. ``("PCL",)`` for a
         posterior-stabilised knee).
+    scheme : :class:`FdkScheme` (or its value): ``ALTERNATION`` (default) or ``JOINT``, the
+        COMAK-style solve of :mod:`cosim.msk.fdk.joint` (the secondary equilibrium as rows of
+        the recruitment QP, one QP per iteration); the coupled fallback serves both.
+    joint_proximal_weight : the joint QP's cost ``1/2 W |d|^2`` of the secondary step ``d`` in
+        units of the step caps, against the activations' ``sum w a^2`` (> 0; default 1e-3:
+        the step is priced, not restrained, so each QP's activations are the recruitment's at
+        the current state to about 1e-6; at a converged state the step, and with it the
+        term, is zero: the weight changes the path, not the solution).
     """
 
     force_tolerance_N: float = 1.0
@@ -143,11 +158,16 @@ class FdkSettings:
     muscles: bool = True
     ligaments: LigamentSet | None = None
     excluded_ligaments: tuple[str, ...] = ()
+    scheme: FdkScheme = FdkScheme.ALTERNATION
+    joint_proximal_weight: float = 1e-3
 
     def __post_init__(self):
+        if not isinstance(self.scheme, FdkScheme):
+            object.__setattr__(self, "scheme", parse_enum(FdkScheme, self.scheme,
+                                                          "FdkSettings.scheme", "scheme"))
         positive = ("force_tolerance_N", "moment_tolerance_Nm", "max_iterations",
                     "max_recruitment_passes", "recruitment_relaxation", "max_step_m",
-                    "max_step_rad", "fd_step_m", "fd_step_rad")
+                    "max_step_rad", "fd_step_m", "fd_step_rad", "joint_proximal_weight")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"must be > 0, got {getattr(self, name)!r}",

@@ -26,11 +26,13 @@ from cosim.core.errors import InputError
 from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import KneeCycle
 from cosim.msk.dynamics import ground_wrench_world, right_leg_states
+from cosim.msk.fdk.joint import solve_frame_joint
 from cosim.msk.fdk.residual import FdkKnee, joint_line_height, quadriceps_preload
 from cosim.msk.fdk.result import Evaluation, FdkResult, FrameSolve
 from cosim.msk.fdk.settings import (
     SECONDARY,
     FdkFrameStatus,
+    FdkScheme,
     FdkSettings,
     PatellofemoralContact,
     TibiofemoralContact,
@@ -54,29 +56,6 @@ _LM = LevenbergMarquardt(damping=1e-4, damping_decrease=10.0, damping_min=1e-12,
                          floor_relative=0.0, floor_absolute=1e-12)
 
 
-def _block(knee: FdkKnee, block):
-    """(indices into z, rows of r) of a block: None all unknowns, "tf" or "pf"."""
-    n = len(knee.free)
-    rows = {None: np.arange(n), "tf": np.arange(knee.n_tf), "pf": np.arange(knee.n_tf, n)}[block]
-    return knee.free[rows], rows
-
-
-def _fd_jacobian(knee: FdkKnee, fn, z, r0, block=None, pf_base=None):
-    """dr/dz of a block by forward differences of the musculoskeletal part; the tibiofemoral
-    contact enters through its analytic Jacobian where it has one
-    (:meth:`FdkKnee.linearised_contact`), and so does the patellofemoral one, given its result
-    ``pf_base`` at ``z`` (:meth:`FdkKnee.linearised_patella`)."""
-    var, rows = _block(knee, block)
-    h = knee.fd_step[rows]
-    jac = np.zeros((len(rows), len(rows)))
-    with knee.linearised_contact(z[:6]), knee.linearised_patella(pf_base):
-        for j in range(len(rows)):
-            p = z.copy()
-            p[var[j]] += h[j]
-            jac[:, j] = (fn(p).residual[rows] - r0[rows]) / h[j]
-    return jac
-
-
 def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=True, ev=None,
             force=None):
     """LM on r(z) = 0 (or on one block of it, the other unknowns held) with the muscle tensions
@@ -86,7 +65,7 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
     (:meth:`FdkKnee.secant_jacobian`: the contact's part exact, the rest by Broyden's update),
     differenced again only when a step with it fails. ``ev``: ``fn(z)`` where the caller has
     it. Returns (z, evaluation, iterations)."""
-    var, rows = _block(knee, block)
+    var, rows = knee.block(block)
     at = [None]  # the state of the last Jacobian
 
     def evaluate(x):
@@ -97,7 +76,8 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
 
     def jacobian(x, r, value):
         at[0] = value[0]
-        return _fd_jacobian(knee, fn, value[0], value[1].residual, block, value[1].pf_contact)
+        return knee.differenced_jacobian(fn, value[0], value[1].residual, block,
+                                         value[1].pf_contact)
 
     def secant(jac, x, value, x_new, value_new):
         at[0] = value_new[0]
@@ -139,12 +119,13 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
     directions of both sides raise ``|r|``); the energy has none. The Jacobian: the stored one
     of the previous pass or frame to start, then, with a differentiable contact and
     ``FdkSettings.secant_jacobian``, the secant one (:meth:`FdkKnee.secant_jacobian`);
-    differenced afresh (:func:`_fd_jacobian`) when a step with an inherited or updated one finds
-    no energy descent. The inherited one gets the quadriceps' part of the change of the held
-    tensions ``force`` since it was formed (:meth:`FdkKnee.inherited_jacobian`). ``ev``:
-    ``fn(z)`` where the caller has it. Returns (z, evaluation, iterations, converged).
+    differenced afresh (:meth:`FdkKnee.differenced_jacobian`) when a step with an inherited or
+    updated one finds no energy descent. The inherited one gets the quadriceps' part of the
+    change of the held tensions ``force`` since it was formed
+    (:meth:`FdkKnee.inherited_jacobian`). ``ev``: ``fn(z)`` where the caller has it. Returns
+    (z, evaluation, iterations, converged).
     """
-    var, rows = _block(knee, block)
+    var, rows = knee.block(block)
     cap = knee.cap[rows]
     ev = fn(z) if ev is None else ev
     quasi = knee.secant  # after an evaluation: it tells whether the button gives its stiffness
@@ -157,7 +138,8 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
             break
         its += 1
         if jac is None:
-            jac, fresh = _fd_jacobian(knee, fn, z, ev.residual, block, ev.pf_contact), True
+            jac = knee.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
+            fresh = True
         h = jac * cap * cap[:, None]
         h = 0.5 * (h + h.T)
         g = cap * r
@@ -236,10 +218,21 @@ def solve_secondary(knee: FdkKnee, fn, z, budget, reuse=True, ev=None, force=Non
 
 def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     """Solve one frame from the initial state ``z0`` (the pose (6,), and the patellar
-    coordinates (5,) after it with a free patella; its flexion is prescribed)."""
+    coordinates (5,) after it with a free patella; its flexion is prescribed), by the
+    settings' scheme (:class:`~cosim.msk.fdk.FdkScheme`; a passive knee has no recruitment
+    and always takes the held-tension solve)."""
     s = knee.settings
-    z = np.array(z0, dtype=float)
     args = (q_frame, v, a, grf)
+    if s.scheme is FdkScheme.JOINT and knee.recruitment is not None:
+        fr = solve_frame_joint(knee, *args, z0)
+        if fr.converged or s.coupled_iterations == 0:
+            return fr
+        z, ev, sol, k, status = _coupled(knee, args, fr.z, fr.evaluation, fr.recruitment,
+                                         fr.status)
+        if status is not FdkFrameStatus.CONVERGED:
+            sol, ev = knee.recruit_and_evaluate(*args, z)
+        return FrameSolve(z, ev, sol, fr.iterations + k, fr.passes, status)
+    z = np.array(z0, dtype=float)
     its, passes, sol, force = 0, 0, None, None
     status = FdkFrameStatus.MAX_ITERATIONS
     while passes < s.max_recruitment_passes:
@@ -301,6 +294,7 @@ def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
         so, ev = knee.recruit_and_evaluate(*args, p)
         return replace(ev, recruitment=so)
 
+    knee.counts["coupled_fallbacks"] += 1
     saved = dict(knee.jacobian), dict(knee.jacobian_force)
     new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False,
                                quasi_newton=False)
@@ -445,7 +439,8 @@ def _result(knee: FdkKnee, frames: list[FrameSolve], time_s, gait_percent, body_
         patellar_tendon_N=np.array([e.patellar_tendon_N for e in evs]),
         patellofemoral_peak_pressure_Pa=ppeak, patellofemoral_area_m2=parea,
         contact_generalised_force=np.array([np.asarray(c.generalised_force, dtype=float)
-                                            for c in contact]))
+                                            for c in contact]),
+        solver_counts=dict(knee.counts))
 
 
 def build_knee(lm: LowerLimbModel, joint_line_y_m: float, contact: TibiofemoralContact,

@@ -163,6 +163,16 @@ class StaticOptimisation:
         self._fn = opti.to_function("static_optimisation", [moment_arms, tau, a, r], [a, r],
                                     ["moment_arms", "tau", "a0", "r0"], ["a", "r"])
 
+    @property
+    def weights(self) -> NDArray[np.float64]:
+        """(m,) the criterion's weights ``w`` (per-muscle weights included) [-]."""
+        return self._weights
+
+    @property
+    def reserve_optimal_Nm(self) -> NDArray[np.float64]:
+        """(k,) optimal torques ``r_opt`` of the reserves [N m]."""
+        return self._r_opt
+
     def _solve_once(self, r_mat, t, a0, r0):
         a, r = self._fn(r_mat, t, a0, r0)
         return np.asarray(a).ravel(), np.asarray(r).ravel()

@@ -1,0 +1,138 @@
+"""The FDK frame as one problem (issue #15, COMAK-style: Smith et al. 2016): each iteration solves
+one recruitment QP whose unknowns are the activations, the reserves and the secondary step.
+
+At the state ``z`` (pose and, with a free patella, ``xi``; :class:`~cosim.msk.fdk.FdkKnee`), with
+the activations ``a0`` of the recruitment there (:meth:`StaticOptimisation.solve`, so that the
+convergence test is the alternation's: the residual with the recruitment at the state)::
+
+    minimise    sum_i w_i a_i^2 + sum_j (r_j / r_opt_j)^2 + 1/2 W |d|^2
+    subject to  A a + r = tau                         (actuated DOFs at z)
+                r_s(z, a0) + G (a - a0) + J_z cap d = 0  (secondary DOFs, linearised)
+                0 <= a <= 1
+
+with ``A = R diag(F0)`` the actuated moment arms, ``G = dr_s/da`` the muscles' generalised
+forces on the solved unknowns per unit activation (exact: ideal muscles enter the residual
+linearly, :attr:`Linearisation.residual_per_N`), ``J_z = dr_s/dz`` at held tension (the
+contacts' part analytic, the rest Broyden's, :meth:`FdkKnee.secant_jacobian`, as the
+alternation builds it), ``d`` the step in units of the step caps and ``W``
+(``FdkSettings.joint_proximal_weight``) its price. The secondary rows are scaled by their
+tolerances. It is :func:`cosim.msk.recruitment.active_set.solve_recruitment_qp` with coupled rows.
+
+Globalisation: with the QP's activations ``a1`` held every load is conservative and
+``r_s(., a1)`` is the gradient of a potential ``U``; the QP's step solves
+``r_s(z, a1) + J_z cap d = 0``, Newton's step for it, capped at one cap per unknown and halved
+until ``U`` falls (``dU = (g + g(z + d)) . d / 2``, ``g = cap r_s(., a1)``, as
+:func:`cosim.msk.fdk.solver._energy_newton`). A step that finds no descent with an inherited or
+updated Jacobian is retried with a differenced one; with a differenced one the frame is
+``STALLED`` (the caller's coupled fallback then runs). At a converged state ``d = 0`` and the
+secondary rows' multipliers vanish (``W d = J^T nu``), so the activations are the plain
+recruitment's: the joint solve and the alternation have the same solutions and differ only in
+the path.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+
+from cosim.msk.fdk.residual import FdkKnee, Linearisation
+from cosim.msk.fdk.result import Evaluation, FrameSolve
+from cosim.msk.fdk.settings import FdkFrameStatus
+from cosim.msk.recruitment.active_set import solve_recruitment_qp
+
+__all__ = ["joint_step", "solve_frame_joint"]
+
+
+def _with_force(lin: Linearisation, force) -> Evaluation:
+    """The passive evaluation with the residual of the tensions ``force`` (m,) [N] (the other
+    fields are the passive ones: enough for a secant update and the inherited Jacobian)."""
+    return replace(lin.passive, residual=lin.passive.residual + lin.residual_per_N @ force)
+
+
+def joint_step(knee: FdkKnee, lin: Linearisation, activation, jac):
+    """One QP of the joint solve at the linearised state ``lin`` from the recruitment's
+    activations ``activation`` (m,) there, with ``jac`` = ``dr/dz`` (n, n) at held tension:
+    (the QP's :class:`~cosim.msk.recruitment.active_set.QpSolution`, the step ``dz`` (n,) in
+    the solved unknowns [rad, m]), or None where the QP's system is singular."""
+    so = knee.recruitment
+    f0 = knee.lm.max_force_N
+    var, rows = knee.block(None)
+    tol, cap = knee.tol[rows], knee.cap[rows]
+    a0 = np.asarray(activation, dtype=float)
+    g_mat = lin.residual_per_N * f0 / tol[:, None]
+    r0 = (lin.passive.residual + lin.residual_per_N @ (a0 * f0)) / tol
+    j_mat = jac * cap / tol[:, None]
+    prox = np.full(len(rows), knee.settings.joint_proximal_weight)
+    try:
+        qp = solve_recruitment_qp(lin.moment_arms * f0, lin.tau, so.weights,
+                                  so.reserve_optimal_Nm, a0,
+                                  coupled=(g_mat, j_mat, g_mat @ a0 - r0, prox))
+    except np.linalg.LinAlgError:
+        return None
+    return qp, qp.step * cap
+
+
+def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
+    """Solve one frame by the joint QP iteration (module docstring) from ``z0``."""
+    s = knee.settings
+    args = (q_frame, v, a, grf)
+    f0 = knee.lm.max_force_N
+    var, rows = knee.block(None)
+    tol, cap = knee.tol[rows], knee.cap[rows]
+    z = np.array(z0, dtype=float)
+    lin = knee.linearise(*args, z)
+    its, jac, fresh, held = 0, None, False, None
+    status = FdkFrameStatus.MAX_ITERATIONS
+    while True:
+        sol = knee.recruitment.solve(lin.moment_arms, lin.tau)
+        r = lin.passive.residual + lin.residual_per_N @ sol.force_N
+        if not sol.success:
+            status = FdkFrameStatus.RECRUITMENT_FAILED
+            break
+        if np.all(np.abs(r) <= tol):
+            status = FdkFrameStatus.CONVERGED
+            break
+        if its >= s.max_iterations:
+            break
+        its += 1
+        if jac is None and knee.secant:
+            jac = knee.inherited_jacobian(None, z, lin.passive.q, var, rows, sol.force_N)
+            fresh = False
+        if jac is None:
+            force = sol.force_N
+            jac = knee.differenced_jacobian(lambda p, f=force: knee.evaluate(*args, p, f), z,
+                                            r, None, lin.passive.pf_contact)
+            fresh = True
+        step = joint_step(knee, lin, sol.activation, jac)
+        accepted = None
+        if step is not None:
+            held = step[0].activation * f0
+            dz = step[1] / max(1.0, float(np.abs(step[1] / cap).max()))
+            g = cap * (lin.passive.residual + lin.residual_per_N @ held)
+            alpha = 1.0
+            while alpha > 1e-6:
+                p = z.copy()
+                p[var] += alpha * dz
+                trial = knee.linearise(*args, p)
+                g_t = cap * (trial.passive.residual + trial.residual_per_N @ held)
+                if 0.5 * (g + g_t) @ (alpha * dz / cap) < 0.0:
+                    accepted = trial
+                    break
+                alpha *= 0.5
+        if accepted is None:
+            if fresh:  # no energy descent along the differenced Newton step: stalled
+                status = FdkFrameStatus.STALLED
+                break
+            jac = None
+            if knee.secant:  # not the inherited one again: difference it
+                knee.jacobian.pop(None, None)
+            continue
+        if knee.secant:  # at the held tensions of the step, kept for the next iteration
+            jac = knee.secant_jacobian(jac, (z, _with_force(lin, held)),
+                                       (accepted.z, _with_force(accepted, held)), var, rows)
+            knee.store_jacobian(None, accepted.z, jac, var, rows, held)
+            jac, fresh = None, False
+        else:
+            jac = None
+        z, lin = accepted.z, accepted
+    ev = knee.evaluation_with(lin, v, a, sol.force_N)
+    return FrameSolve(z, ev, sol, its, its + 1, status)
