@@ -38,7 +38,14 @@
    shift band fails a model with the tuberosity on the medial side (the patella then shifts
    1.3-2.2 mm medially over 30-90 deg); a left trial gives the right one's right-leg-form
    poses and patella coordinates (1e-9).
-7. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
+7. The FDK joint solve (``FdkSettings(scheme="joint")``, :mod:`cosim.msk.fdk.joint`: one QP
+   in activations, reserves and the secondary step per iteration) and the alternation solve
+   the same problem: on the generic cycle (21 frames, analytic condyles), both solved to
+   :data:`_AGREEMENT_FRACTION` of the FDK tolerances, their poses agree within the issue's
+   0.1 deg / 0.1 mm and their contact forces within 1 % (#15). (At the default tolerances the
+   two stop at different points inside the tolerance on swing's soft internal rotation, about
+   0.3 deg apart: a 0.05 N m test on a DOF of about 10 N m/rad admits that.)
+8. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
    recruitment with strengths, wrapping).
 
 Margins. The residual and path checks of the sweeps depend on how far the solver converged, so
@@ -239,6 +246,7 @@ def zero_load_zero_force() -> CaseResult:
 _FDK_NEUTRAL = (0.0, 0.0, 0.0, 0.0, 0.05, 0.0)
 _FDK_JOINT_LINE = -0.042
 _SOLVE_FRACTION = 0.02  # the sweeps' solver tolerance / the checked tolerance
+_AGREEMENT_FRACTION = 0.01  # the schemes' solver tolerance in the agreement case (case 7)
 
 
 def _tight(settings):
@@ -339,6 +347,37 @@ def _left_and_right_fdk(frames, patellofemoral=None):
             for side in (Side.RIGHT, Side.LEFT)]
 
 
+def fdk_joint_agrees_with_alternation() -> list[CaseResult]:
+    """The joint and the alternation scheme on the generic cycle (21 frames, analytic
+    condyles) at :data:`_AGREEMENT_FRACTION` of the tolerances: every frame converged in
+    both, poses within (0.1 deg, 0.1 mm), total contact force within 1 %."""
+    from cosim.core.frames import Side
+    from cosim.msk.fdk import FdkSettings, fdk_trial
+
+    class _Implant:  # the minimum fdk_trial reads when the joint line is given
+        side, neutral_pose = Side.RIGHT, _FDK_NEUTRAL
+
+    base = FdkSettings()
+    tight = replace(base, force_tolerance_N=base.force_tolerance_N * _AGREEMENT_FRACTION,
+                    moment_tolerance_Nm=base.moment_tolerance_Nm * _AGREEMENT_FRACTION)
+    alt, joint = (fdk_trial(generic_gait(n_frames=21), _Implant(), CondyleContact(),
+                            replace(tight, scheme=scheme), joint_line_y_m=_FDK_JOINT_LINE)
+                  for scheme in ("alternation", "joint"))
+    d = np.abs(alt.pose - joint.pose)
+    pose = max(np.degrees(d[:, 1:3]).max() / 0.1, d[:, 3:].max() / 1e-4)
+    force = float((np.abs(alt.force_total_N - joint.force_total_N)
+                   / np.maximum(alt.force_total_N, 1.0)).max())
+    note = (f"both solved to {_AGREEMENT_FRACTION:g} x the FDK tolerances; margin "
+            "{:.2g} of the tolerance (aim <= 0.1)")
+    rows = [check("fdk joint and alternation converge", "frames not converged", 0,
+                  int((~alt.converged).sum() + (~joint.converged).sum()), 0.0),
+            check("fdk joint = alternation: pose", "max |pose_J - pose_A| / (0.1 deg, 0.1 mm)",
+                  0.0, float(pose), 1.0, scale=1.0),
+            check("fdk joint = alternation: contact force", "max |F_J - F_A| / F_A", 0.0,
+                  force, 0.01, scale=1.0)]
+    return [rows[0]] + [replace(r, note=note.format(r.margin)) for r in rows[1:]]
+
+
 def fdk_left_mirrors_right() -> CaseResult:
     """A left generic trial gives the same right-leg-form FDK poses as the right one."""
     right, left = _left_and_right_fdk([2, 4])
@@ -431,7 +470,8 @@ def fdk_patella_left_mirrors_right() -> CaseResult:
 CASES = [moment_arm_finite_difference, rnea_static_equals_gravity,
          static_optimisation_equilibrium, zero_load_zero_force,
          fdk_ligament_energy_gradient, fdk_passive_flexion_sweep, fdk_left_mirrors_right,
-         fdk_patella_passive_sweep, fdk_patella_left_mirrors_right]
+         fdk_patella_passive_sweep, fdk_patella_left_mirrors_right,
+         fdk_joint_agrees_with_alternation]
 
 # the muscle models' own cases (Hill curves, wrapping) live beside them
 CASES += MUSCLE_CASES  # noqa: E305
