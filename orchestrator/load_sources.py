@@ -87,10 +87,12 @@ class SimulatorLoads:
 
 
 class PreviousPoses:
-    """Workspace of one study's FDK source: the poses (n, 6) of its last solve, or None."""
+    """Workspace of one study's FDK source: the poses (n, 6) of its last solve and its
+    carried Newton matrices (``FdkResult.carried_jacobian``), or None."""
 
     def __init__(self):
         self.pose = None
+        self.jacobian = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,8 +101,10 @@ class MskLoads:
     contact stage's ``InsertContact`` of that insert, and its equilibrium is the contact
     stage's input (evaluated, not solved again). Each FDK solve after the first starts from
     the previous one's poses (``fdk_trial(start_pose=...)``: the frame-to-frame motion as it
-    was on the less worn insert; docs/fdk.md); a resumed run's first coupled epoch starts
-    frame to frame, so it agrees with an uninterrupted run within the FDK tolerances."""
+    was on the less worn insert; docs/fdk.md) and its first frame's Newton matrix
+    (``start_jacobian``: no differenced Jacobian after the first epoch); a resumed run's first
+    coupled epoch starts frame to frame, so it agrees with an uninterrupted run within the FDK
+    tolerances."""
 
     options: MskOptions
     trial: GaitTrial
@@ -115,8 +119,9 @@ class MskLoads:
                 cycle, implant, soft_tissue=self.options.soft_tissue), cycle
         knee_contact = InsertContact(implant, self.contact_settings)
         result = fdk_trial(self.trial, implant, knee_contact, self.options.fdk, self.options.msk,
-                           patellofemoral=self.patellofemoral, start_pose=self.previous.pose)
-        self.previous.pose = result.pose
+                           patellofemoral=self.patellofemoral, start_pose=self.previous.pose,
+                           start_jacobian=self.previous.jacobian)
+        self.previous.pose, self.previous.jacobian = result.pose, result.carried_jacobian
         return equilibrium_loading(result), result.knee_cycle()
 
 

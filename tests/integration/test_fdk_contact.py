@@ -138,3 +138,24 @@ def test_the_study_source_starts_each_epoch_from_the_previous_poses(caplog):
         _, second = loads(implant)
     assert "6 frames (warm-started from given poses), 0 iterations, 6 converged" in caplog.text
     np.testing.assert_allclose(second.pose, first.pose, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("scheme", ["alternation", "joint"])
+def test_a_carried_jacobian_leaves_no_finite_difference(scheme):
+    """#15 item 2: a cycle solved cold forms one differenced Jacobian (its first frame's); the
+    same frames on the scarred insert (the next epoch's solve) started from its poses and its
+    carried Newton matrix (``start_jacobian``: no contact part, the new insert's is added at
+    the state) form none, and converge to the same tolerance."""
+    implant = build_implant(DESIGNS["cr_conforming"], element_size=3e-3)
+    trial = generic_gait(n_frames=21)
+    settings = FdkSettings(scheme=scheme)
+    frames = [2, 3, 4, 5]
+    cold = fdk_trial(trial, implant, InsertContact(implant, ContactSettings()), settings,
+                     frames=frames)
+    assert cold.converged.all() and cold.solver_counts["differenced_jacobians"] == 1
+    worn = _scarred(implant)
+    warm = fdk_trial(trial, worn, InsertContact(worn, ContactSettings()), settings,
+                     frames=frames, start_pose=cold.pose, start_jacobian=cold.carried_jacobian)
+    assert warm.converged.all()
+    assert np.all(np.abs(warm.residual) <= settings.tolerance)
+    assert warm.solver_counts["differenced_jacobians"] == 0

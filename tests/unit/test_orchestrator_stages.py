@@ -107,7 +107,8 @@ def test_fdk_knee_gets_the_contact_of_the_current_insert(monkeypatch):
     seen = []
 
     def fake_fdk(trial, implant, contact, fdk_settings, settings, frames=None,
-                 joint_line_y_m=None, patellofemoral=None, start_pose=None):
+                 joint_line_y_m=None, patellofemoral=None, start_pose=None,
+                 start_jacobian=None):
         seen.append((implant, contact, fdk_settings))
         raise RuntimeError("stop after the call")
 
@@ -144,7 +145,8 @@ def test_free_patella_binds_the_patellofemoral_contact(monkeypatch):
     seen = []
 
     def fake_fdk(trial, implant, contact, fdk_settings, settings, frames=None,
-                 joint_line_y_m=None, patellofemoral=None, start_pose=None):
+                 joint_line_y_m=None, patellofemoral=None, start_pose=None,
+                 start_jacobian=None):
         seen.append(patellofemoral)
         raise RuntimeError("stop after the call")
 

@@ -119,6 +119,10 @@ class FdkResult:
         :func:`equilibrium_loading` hands the contact stage).
     solver_counts : events of the cycle's solve: ``differenced_jacobians`` (forward-difference
         Jacobians formed), ``coupled_fallbacks`` (frames that reached the coupled LM).
+    carried_jacobian : the Newton matrices the solve held after its first frame, per block:
+        ``(dr/dz less the contacts' part, the tensions it was formed with or None)``; a later
+        solve of the same frames (the next epoch's) starts from them
+        (``fdk_trial(start_jacobian=...)``) instead of differencing one.
     """
 
     time_s: NDArray
@@ -154,6 +158,7 @@ class FdkResult:
     patellofemoral_area_m2: NDArray | None = None
     contact_generalised_force: NDArray | None = None
     solver_counts: dict = field(default_factory=dict)
+    carried_jacobian: dict = field(default_factory=dict)
 
     def __post_init__(self):
         freeze_arrays(self)

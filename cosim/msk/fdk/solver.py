@@ -344,7 +344,7 @@ def _increment(knee: FdkKnee, before, after) -> NDArray[np.float64]:
 
 
 def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
-                  body_weight_N, start=None) -> FdkResult:
+                  body_weight_N, start=None, start_jacobian=None) -> FdkResult:
     """Every frame in order, each warm-started from the previous ones: frame i (i > 1) starts
     from the solution of frame i - 1 plus its increment from frame i - 2 (a linear predictor,
     :func:`_increment`; generic cycle, held patella: 630 iterations against 875 from the last
@@ -352,13 +352,18 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     starts from ``start[0]`` and frame i from the solution of frame i - 1 plus
     ``start[i] - start[i - 1]`` instead (the secondary motion between the frames as it was,
     added on the current insert). A frame that fails is re-approached from the previous frame
-    as without."""
+    as without. ``start_jacobian``: a previous solve's :attr:`FdkResult.carried_jacobian`,
+    the first frame's start instead of a differenced Jacobian."""
     n = len(q)
     t_start, cpu_start = time.perf_counter(), time.process_time()
     z = np.array(pose0[0], dtype=float)
     if knee.patella_free:
         z = np.r_[z, knee.held_xi(z[0])]
     frames: list[FrameSolve] = []
+    for block, (rest, force) in (start_jacobian or {}).items():
+        knee.jacobian[block] = np.array(rest)
+        knee.jacobian_force[block] = None if force is None else np.array(force)
+    carried = {}
     for i in range(n):
         z = knee.initial(z, pose0[i, 0])
         if start is not None:  # predictor: the last solution + the given poses' increment
@@ -375,12 +380,16 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
             fr = min((fr, again), key=lambda f: f.evaluation.badness(knee.tol))
         z = fr.z
         frames.append(fr)
+        if i == 0:  # what the same frame of the next solve (epoch) starts from
+            carried = {b: (np.array(j), knee.jacobian_force.get(b))
+                       for b, j in knee.jacobian.items()}
         if not fr.converged:
             log.warning("FDK frame %d (%.0f %%): %s, residual %s", i, gait_percent[i],
                         fr.status.value, np.array2string(fr.evaluation.residual, precision=3))
     timing = dict(knee.timer.t, total=time.perf_counter() - t_start,
                   cpu=time.process_time() - cpu_start)
-    result = _result(knee, frames, time_s, gait_percent, body_weight_N, timing)
+    result = replace(_result(knee, frames, time_s, gait_percent, body_weight_N, timing),
+                     carried_jacobian=carried)
     if not result.converged.all():
         log.warning("FDK: %d of %d frames did not converge", int((~result.converged).sum()), n)
     log.info("FDK: %d frames%s, %d iterations, %d converged; wall %.1f s, process CPU %.1f s",
@@ -469,7 +478,8 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
               frames: ArrayLike | None = None,
               joint_line_y_m: float | None = None,
               patellofemoral: PatellofemoralContact | None = None,
-              start_pose: ArrayLike | None = None) -> FdkResult:
+              start_pose: ArrayLike | None = None,
+              start_jacobian: dict | None = None) -> FdkResult:
     """The FDK knee over a gait trial.
 
     Parameters
@@ -489,6 +499,9 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
         starts from its pose, each later frame from the previous frame's solution plus the
         increment of ``start_pose`` between the two frames (default None: from the previous
         frame's solution alone).
+    start_jacobian : :attr:`FdkResult.carried_jacobian` of a previous solve of the same
+        frames (e.g. the previous epoch's): the first frame starts from it instead of a
+        differenced Jacobian (its contact part is the current insert's, added at the state).
     """
     if trial.side is not implant.side:
         raise InputError(f"the trial's instrumented leg is {trial.side.value} but the implant "
@@ -516,7 +529,8 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
             raise InputError(f"start_pose must be finite, of shape {pose0.shape} (one pose per "
                              f"solved frame), not {start.shape}", f"fdk_trial({trial.name!r})")
     return _solve_frames(knee, st.q[idx], st.v[idx], st.a[idx], grfs, pose0, time_s,
-                         np.asarray(trial.gait_percent)[idx], trial.body_weight_N, start)
+                         np.asarray(trial.gait_percent)[idx], trial.body_weight_N, start,
+                         start_jacobian)
 
 
 def fdk_knee_cycle(trial: GaitTrial, implant, contact: TibiofemoralContact,
