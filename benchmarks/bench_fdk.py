@@ -17,6 +17,11 @@
     python benchmarks/bench_fdk.py --worn          # + the 0.3 mm medial scar solved frame to
                                                    # frame and from the intact cycle's poses
                                                    # (a coupled epoch's warm start)
+    python benchmarks/bench_fdk.py --scheme both   # each cycle with the alternation and the
+                                                   # joint scheme (FdkSettings.scheme), their
+                                                   # agreement, and each one's next epoch
+                                                   # (scarred insert, from the cycle's poses
+                                                   # and carried Jacobian)
     options: --frames 101 --element-size 2e-3 --design cr_conforming
              --patella free|held|both (default both for the cycle and --scar; --validate
              uses the one given, default held)
@@ -64,38 +69,53 @@ def patellofemoral_contact():
 
 
 @contextlib.contextmanager
-def counted_states(counter):
-    """Within the block, ``counter[0]`` counts the FDK knee's state evaluations (its
-    ``_passive_loads``: kinematics, muscle paths, ligaments and contacts at one state; a
-    benchmark's look inside, which works on an older revision's library too)."""
-    from cosim.msk.fdk.residual import FdkKnee
+def _counted(owner, name, counter, index):
+    """Within the block, ``counter[index]`` counts the calls of ``owner.name``."""
+    inner = getattr(owner, name)
 
-    inner = FdkKnee._passive_loads
+    def counted(*args, **kwargs):
+        counter[index] += 1
+        return inner(*args, **kwargs)
 
-    def counted(self, *args, **kwargs):
-        counter[0] += 1
-        return inner(self, *args, **kwargs)
-
-    FdkKnee._passive_loads = counted
+    setattr(owner, name, counted)
     try:
         yield
     finally:
-        FdkKnee._passive_loads = inner
+        setattr(owner, name, inner)
 
 
-def run(implant, trial, settings, free_patella=False, msk_settings=None, start_pose=None):
-    """One FDK cycle: (result, wall time [s], state evaluations)."""
+@contextlib.contextmanager
+def counted_states(counter):
+    """Within the block, ``counter[0]`` counts the FDK knee's state evaluations (its
+    ``_passive_loads``: kinematics, muscle paths, ligaments and contacts at one state) and
+    ``counter[1]`` its differenced Jacobians (``FdkKnee.differenced_jacobian``; an older
+    revision's ``solver._fd_jacobian``): a benchmark's look inside, which works on an older
+    revision's library too."""
+    from cosim.msk.fdk import solver
+    from cosim.msk.fdk.residual import FdkKnee
+
+    fd = (FdkKnee, "differenced_jacobian") if hasattr(FdkKnee, "differenced_jacobian") \
+        else (solver, "_fd_jacobian")
+    with _counted(FdkKnee, "_passive_loads", counter, 0), _counted(*fd, counter, 1):
+        yield
+
+
+def run(implant, trial, settings, free_patella=False, msk_settings=None, start_pose=None,
+        start_jacobian=None):
+    """One FDK cycle: (result, wall time [s], (state evaluations, differenced Jacobians))."""
     contact = InsertContact(implant, ContactSettings())
     pf = patellofemoral_contact() if free_patella else None
     t, cpu = time.perf_counter(), time.process_time()
-    states = [0]
-    with counted_states(states):
+    counts = [0, 0]
+    warm = {} if start_jacobian is None else {"start_jacobian": start_jacobian}
+    with counted_states(counts):
         res = fdk_trial(trial, implant, contact, settings, msk_settings, patellofemoral=pf,
-                        start_pose=start_pose)
+                        start_pose=start_pose, **warm)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-    print(f"  ({trial.name}: wall {wall:.1f} s, process CPU {cpu:.1f} s, {states[0]} state "
-          f"evaluations; the CPU time is the steadier measure on a shared machine)")
-    return res, wall, states[0]
+    print(f"  ({trial.name}: wall {wall:.1f} s, process CPU {cpu:.1f} s, {counts[0]} state "
+          f"evaluations, {counts[1]} differenced Jacobians; the CPU time is the steadier "
+          f"measure on a shared machine)")
+    return res, wall, tuple(counts)
 
 
 def summary(res, bw):
@@ -186,13 +206,14 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
                       f"converged: {np.flatnonzero(~res.converged).tolist()})")
 
 
-def save(res, states, path):
+def save(res, counts, path):
     """The cycle's poses, forces, convergence, iterations, state evaluations and CPU time to an
     ``.npz`` (what a ``--baseline`` subprocess hands back)."""
     np.savez(path, pose=res.pose, force_total_N=res.force_total_N,
+             muscle_force_N=res.muscle_force_N,
              force_medial_N=res.force_medial_N, force_lateral_N=res.force_lateral_N,
              converged=res.converged, iterations=res.iterations, cpu_s=res.timing_s["cpu"],
-             states=states)
+             states=counts[0], differenced=counts[1])
 
 
 def baseline(rev, free, args, folder):
@@ -215,14 +236,19 @@ def baseline(rev, free, args, folder):
 
 
 def compare(ref, res, label):
-    """Pose and total-force differences on the frames converged in both."""
+    """Pose, total-force and muscle-force differences on the frames converged in both."""
     ok = ref["converged"] & res.converged
     d = np.abs(ref["pose"] - res.pose)[ok]
     rel = np.abs(ref["force_total_N"] - res.force_total_N)[ok] \
         / np.maximum(res.force_total_N[ok], 1.0)
+    muscles = ""
+    if "muscle_force_N" in ref:
+        dm = np.abs(ref["muscle_force_N"] - res.muscle_force_N)[ok]
+        muscles = (f", muscle force {dm.max():.2f} N (largest tension "
+                   f"{res.muscle_force_N.max():.0f} N)")
     print(f"  {label}, {int(ok.sum())} frames converged in both: pose "
           f"{np.degrees(d[:, :3]).max():.3f} deg / {d[:, 3:].max() * 1e3:.3f} mm, "
-          f"total force {rel.max():.2%}")
+          f"total force {rel.max():.2%}{muscles}")
 
 
 def report(res, t_fdk, label, t_rigid, free):
@@ -274,6 +300,8 @@ def main():
                     help="also run each cycle, first, with the library of this git revision")
     ap.add_argument("--tolerance-scale", type=float, default=1.0,
                     help="FDK residual tolerances times this (default 1: 1 N, 0.05 N m)")
+    ap.add_argument("--scheme", choices=("alternation", "joint", "both"), default="alternation",
+                    help="the FDK scheme(s) of the cycles (FdkSettings.scheme)")
     ap.add_argument("--save", help=argparse.SUPPRESS)  # a --baseline subprocess's results
     args = ap.parse_args()
     if args.validate:
@@ -300,7 +328,9 @@ def main():
     print(f"rigid knee cycle            {t_rigid:7.2f} s")
     modes = {"free": (True,), "held": (False,), "both": (False, True)}[args.patella or "both"]
     results = {}
-    variants = [("energy Newton, secant Jacobian", settings)]
+    schemes = ("alternation", "joint") if args.scheme == "both" else (args.scheme,)
+    variants = [(f"{sch} scheme", settings if sch == "alternation"
+                 else replace(settings, scheme=sch)) for sch in schemes]
     if args.compare_old:
         variants.append(("old: LM, differenced Jacobian",
                          replace(settings, energy_merit=False, secant_jacobian=False)))
@@ -313,11 +343,22 @@ def main():
         for label, variant in variants:
             res, t_fdk, states = run(implant, trial, variant, free)
             report(res, t_fdk, f"{'free' if free else 'held'} patella, {label}", t_rigid, free)
-            if ref is not None and variant is settings:
+            if args.scheme == "both":
+                worn = scarred(implant)
+                print(f"  next epoch ({label}: scarred insert, from this cycle's poses and "
+                      "carried Jacobian):")
+                nxt = run(worn, trial, variant, free, start_pose=res.pose,
+                          start_jacobian=res.carried_jacobian)[0]
+                print(f"    solve CPU {nxt.timing_s['cpu']:.2f} s, converged "
+                      f"{int(nxt.converged.sum())}/{len(nxt.converged)}, iterations "
+                      f"{nxt.iterations.sum()}, counts {nxt.solver_counts}")
+            if ref is not None and not label.startswith("old"):
                 print(f"  baseline {args.baseline}: solve CPU {float(ref['cpu_s']):.2f} s, "
                       f"{int(ref['converged'].sum())}/{len(ref['converged'])} converged, "
                       f"iterations mean {ref['iterations'].mean():.1f}, "
-                      f"{int(ref['states'])} state evaluations; new: {states}; "
+                      f"{int(ref['states'])} state evaluations, "
+                      f"{int(ref.get('differenced', -1))} differenced Jacobians; new: "
+                      f"{states[0]}, {states[1]}; "
                       f"new / baseline CPU {res.timing_s['cpu'] / float(ref['cpu_s']):.2f}")
                 compare(ref, res, f"new vs {args.baseline}")
             if free not in results:
@@ -325,7 +366,8 @@ def main():
                 continue
             new = results[free]
             compare({"converged": new.converged, "pose": new.pose,
-                     "force_total_N": new.force_total_N}, res, "new vs old")
+                     "force_total_N": new.force_total_N, "muscle_force_N": new.muscle_force_N},
+                    res, f"{label} vs {variants[0][0]}")
     if len(results) == 2:
         a, b = results[False], results[True]
         bw = trial.body_weight_N

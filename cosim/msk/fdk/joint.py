@@ -30,6 +30,7 @@ recruitment's: the joint solve and the alternation have the same solutions and d
 the path.
 """
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -83,7 +84,9 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     its, jac, fresh, held = 0, None, False, None
     status = FdkFrameStatus.MAX_ITERATIONS
     while True:
+        t0 = time.perf_counter()
         sol = knee.recruitment.solve(lin.moment_arms, lin.tau)
+        knee.timer.add("recruitment", t0)
         r = lin.passive.residual + lin.residual_per_N @ sol.force_N
         if not sol.success:
             status = FdkFrameStatus.RECRUITMENT_FAILED
@@ -102,7 +105,9 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             jac = knee.differenced_jacobian(lambda p, f=force: knee.evaluate(*args, p, f), z,
                                             r, None, lin.passive.pf_contact)
             fresh = True
+        t0 = time.perf_counter()
         step = joint_step(knee, lin, sol.activation, jac)
+        knee.timer.add("recruitment", t0)
         accepted = None
         if step is not None:
             held = step[0].activation * f0
