@@ -133,10 +133,11 @@ class FdkSettings:
         COMAK-style solve of :mod:`cosim.msk.fdk.joint` (the secondary equilibrium as rows of
         the recruitment QP, one QP per iteration); the coupled fallback serves both.
     joint_proximal_weight : the joint QP's cost ``1/2 W |d|^2`` of the secondary step ``d`` in
-        units of the step caps, against the activations' ``sum w a^2`` (> 0; default 1e-3:
-        the step is priced, not restrained, so each QP's activations are the recruitment's at
-        the current state to about 1e-6; at a converged state the step, and with it the
-        term, is zero: the weight changes the path, not the solution).
+        units of the step caps, against the activations' ``sum w a^2`` (> 0; default 1e-3).
+        At a converged state the step, and with it the term, is zero: the weight changes the
+        path, not the solution. On the generic cycle (held patella, docs/fdk.md) 1e-3 took
+        the fewest iterations of 1e-6 ... 0.1: a smaller price leaves the step to Newton
+        alone and needs more fresh Jacobians, a larger one holds the pose back.
     """
 
     force_tolerance_N: float = 1.0
