@@ -3,6 +3,7 @@
     python benchmarks/bench_fdk.py                 # one FDK cycle, held and free patella
     python benchmarks/bench_fdk.py --scar          # + intact vs 0.3 mm medial scar, per mode
     python benchmarks/bench_fdk.py --validate DATA # PS ss1/ss3/ss8 vs eTibia, ss9/ss11
+                                   [--scheme joint] # ... with the joint scheme
                                    [--keep-pcl]    # ... with the PCL (a CR knee)
                                    [--straight-leg] # ... without PS's static frontal
                                                    # alignment, ground reaction at 15 Hz
@@ -137,7 +138,7 @@ def summary(res, bw):
 
 
 def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures=None,
-             straight_leg=False):
+             straight_leg=False, scheme="alternation"):
     """FDK on Grand Challenge PS (the default parametric insert, as in the rigid-knee
     validation; PCL resected unless ``keep_pcl``: seed 000 models this subject's implant as
     cruciate-retaining with a PCL): RMSE [BW] and r of the medial, lateral and total contact
@@ -165,6 +166,8 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
     grf = GrfFilter() if straight_leg else GrfFilter(FilterSettings().cutoff_Hz)
     msk = None
     settings = FdkSettings() if keep_pcl else FdkSettings(excluded_ligaments=("PCL",))
+    if scheme != "alternation":  # (an older revision's FdkSettings has no scheme)
+        settings = replace(settings, scheme=scheme)
     print(f"{'trial':<6}{'RMSE m':>8}{'r m':>6}{'RMSE l':>8}{'r l':>6}{'RMSE t':>8}{'r t':>6}"
           f"{'peak t':>8}{'conv':>9}{'time s':>8}")
     for name in ("ss1", "ss3", "ss8", "ss9", "ss11"):
@@ -305,8 +308,10 @@ def main():
     ap.add_argument("--save", help=argparse.SUPPRESS)  # a --baseline subprocess's results
     args = ap.parse_args()
     if args.validate:
+        if args.scheme == "both":
+            ap.error("--validate takes one --scheme")
         validate(args.validate, args.element_size, args.keep_pcl, args.patella == "free",
-                 args.figures, args.straight_leg)
+                 args.figures, args.straight_leg, args.scheme)
         return
     implant = build_implant(DESIGNS[args.design], element_size=args.element_size)
     trial = generic_gait(n_frames=args.frames)
