@@ -72,8 +72,19 @@ def joint_step(knee: FdkKnee, lin: Linearisation, activation, jac):
     return qp, qp.step * cap
 
 
+def _recruited(knee: FdkKnee, lin: Linearisation):
+    """The recruitment (static optimisation) at the linearised state, timed."""
+    t0 = time.perf_counter()
+    sol = knee.recruitment.solve(lin.moment_arms, lin.tau)
+    knee.timer.add("recruitment", t0)
+    return sol
+
+
 def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
-    """Solve one frame by the joint QP iteration (module docstring) from ``z0``."""
+    """Solve one frame by the joint QP iteration (module docstring) from ``z0``. The QP's
+    activations at the state it stepped to are held until the residual with them meets the
+    tolerance; then the recruitment there decides (the QP's optimum does not depend on the
+    activations it starts from, so the plain recruitment is needed only for the test)."""
     s = knee.settings
     args = (q_frame, v, a, grf)
     f0 = knee.lm.max_force_N
@@ -81,35 +92,38 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     tol, cap = knee.tol[rows], knee.cap[rows]
     z = np.array(z0, dtype=float)
     lin = knee.linearise(*args, z)
-    its, jac, fresh, held = 0, None, False, None
+    sol = _recruited(knee, lin)
+    act, recruited = sol.activation, True
+    its, jac, fresh = 0, None, False
     status = FdkFrameStatus.MAX_ITERATIONS
     while True:
-        t0 = time.perf_counter()
-        sol = knee.recruitment.solve(lin.moment_arms, lin.tau)
-        knee.timer.add("recruitment", t0)
-        r = lin.passive.residual + lin.residual_per_N @ sol.force_N
-        if not sol.success:
+        if recruited and not sol.success:
             status = FdkFrameStatus.RECRUITMENT_FAILED
             break
+        force = act * f0
+        r = lin.passive.residual + lin.residual_per_N @ force
         if np.all(np.abs(r) <= tol):
-            status = FdkFrameStatus.CONVERGED
-            break
+            if recruited:
+                status = FdkFrameStatus.CONVERGED
+                break
+            sol = _recruited(knee, lin)
+            act, recruited = sol.activation, True
+            continue
         if its >= s.max_iterations:
             break
         its += 1
         if jac is None and knee.secant:
-            jac = knee.inherited_jacobian(None, z, lin.passive.q, var, rows, sol.force_N)
+            jac = knee.inherited_jacobian(None, z, lin.passive.q, var, rows, force)
             fresh = False
         if jac is None:
-            force = sol.force_N
             jac = knee.differenced_jacobian(lambda p, f=force: knee.evaluate(*args, p, f), z,
                                             r, None, lin.passive.pf_contact)
             fresh = True
         t0 = time.perf_counter()
-        step = joint_step(knee, lin, sol.activation, jac)
+        step = joint_step(knee, lin, act, jac)
         knee.timer.add("recruitment", t0)
         accepted = None
-        if step is not None:
+        if step is not None and step[0].success:
             held = step[0].activation * f0
             dz = step[1] / max(1.0, float(np.abs(step[1] / cap).max()))
             g = cap * (lin.passive.residual + lin.residual_per_N @ held)
@@ -135,9 +149,11 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             jac = knee.secant_jacobian(jac, (z, _with_force(lin, held)),
                                        (accepted.z, _with_force(accepted, held)), var, rows)
             knee.store_jacobian(None, accepted.z, jac, var, rows, held)
-            jac, fresh = None, False
-        else:
-            jac = None
+            fresh = False
+        jac = None
         z, lin = accepted.z, accepted
+        act, recruited = step[0].activation, False
+    if not recruited:  # report the recruitment at the kept state
+        sol = _recruited(knee, lin)
     ev = knee.evaluation_with(lin, v, a, sol.force_N)
     return FrameSolve(z, ev, sol, its, its + 1, status)

@@ -84,22 +84,23 @@ def solve_recruitment_qp(a_mat: ArrayLike, tau: ArrayLike, weights: ArrayLike,
     t = np.asarray(tau, dtype=float)
     k, m = a_mat.shape
     a0 = np.zeros(m) if start is None else np.clip(np.asarray(start, dtype=float), 0.0, 1.0)
-    h = np.r_[2.0 * np.asarray(weights, dtype=float),
-              2.0 / np.broadcast_to(np.asarray(reserve_optimal_torque_Nm, dtype=float), (k,)) ** 2]
+    cat = np.concatenate  # (np.r_ took about a third of a warm-started solve)
+    h = cat([2.0 * np.asarray(weights, dtype=float),
+             2.0 / np.broadcast_to(np.asarray(reserve_optimal_torque_Nm, dtype=float), (k,)) ** 2])
     b_mat = np.hstack([a_mat, np.eye(k)])
-    x = np.r_[a0, t - a_mat @ a0]
+    x = cat([a0, t - a_mat @ a0])
     n = 0
     if coupled is not None:
         g_mat, j_mat, rhs, prox = (np.asarray(c, dtype=float) for c in coupled)
         s, n = j_mat.shape
-        h = np.r_[h, prox]
+        h = cat([h, prox])
         b_mat = np.block([[b_mat, np.zeros((k, n))], [g_mat, np.zeros((s, k)), j_mat]])
-        x = np.r_[x, np.linalg.lstsq(j_mat, rhs - g_mat @ a0, rcond=None)[0]]
-        t = np.r_[t, rhs]
-    lower = np.r_[a0 <= 0.0, np.zeros(k + n, dtype=bool)]
-    upper = np.r_[a0 >= 1.0, np.zeros(k + n, dtype=bool)]
-    bound_lo = np.r_[np.zeros(m), np.full(k + n, -np.inf)]
-    bound_hi = np.r_[np.ones(m), np.full(k + n, np.inf)]
+        x = cat([x, np.linalg.lstsq(j_mat, rhs - g_mat @ a0, rcond=None)[0]])
+        t = cat([t, rhs])
+    lower = cat([a0 <= 0.0, np.zeros(k + n, dtype=bool)])
+    upper = cat([a0 >= 1.0, np.zeros(k + n, dtype=bool)])
+    bound_lo = cat([np.zeros(m), np.full(k + n, -np.inf)])
+    bound_hi = cat([np.ones(m), np.full(k + n, np.inf)])
     ok, its, lam = False, 0, np.zeros(len(t))
     while its < 4 * (m + k):
         its += 1
