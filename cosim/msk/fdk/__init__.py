@@ -57,6 +57,10 @@ scheme around the existing static optimisation.
    of muscle tension move the knee's IE rotation by degrees), LM on ``r(s, F_SO(s))`` with the
    recruitment re-solved inside every residual, its Jacobian thus holding dF/ds.
 
+``FdkSettings(scheme="joint")`` replaces steps 1-3 by one QP per iteration in the activations,
+the reserves and the secondary step, the linearised secondary equilibrium as its rows
+(COMAK-style, :mod:`cosim.msk.fdk.joint`); it has the same solutions.
+
 Each frame starts from the previous solution plus its last increment (a linear predictor). A
 frame that fails is re-approached from the previous frame's pose in four flexion increments
 (path following). Frames that still do not reach the tolerance keep their best iterate and are
