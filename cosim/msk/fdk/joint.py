@@ -121,6 +121,12 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             fresh = True
         t0 = time.perf_counter()
         step = joint_step(knee, lin, act, jac)
+        if knee.patella_free and step is not None:
+            # the quadriceps' part of dr/dz at the QP's tensions, not the held ones, and the
+            # QP again with it (FdkKnee.tension_part; zero on the held track)
+            change = step[0].activation * f0 - force
+            jac = jac + knee.tension_part(z, lin.passive.q, change)[np.ix_(knee.free[rows], var)]
+            step = joint_step(knee, lin, act, jac)
         knee.timer.add("recruitment", t0)
         accepted = None
         if step is not None and step[0].success:
