@@ -14,7 +14,8 @@ with ``A = R diag(F0)`` the actuated moment arms, ``G = dr_s/da`` the muscles' g
 forces on the solved unknowns per unit activation (exact: ideal muscles enter the residual
 linearly, :attr:`Linearisation.residual_per_N`), ``J_z = dr_s/dz`` at held tension (the
 contacts' part analytic, the rest Broyden's, :meth:`FdkKnee.secant_jacobian`, as the
-alternation builds it), ``d`` the step in units of the step caps and ``W``
+alternation builds it; with a free patella the QP is solved again with the quadriceps'
+tension part at its tensions), ``d`` the step in units of the step caps and ``W``
 (``FdkSettings.joint_proximal_weight``) its price. The secondary rows are scaled by their
 tolerances. It is :func:`cosim.msk.recruitment.active_set.solve_recruitment_qp` with coupled rows.
 
