@@ -125,3 +125,20 @@ def test_scheme_setting_is_checked():
         FdkSettings(scheme="comak")
     with pytest.raises(InputError, match="joint_proximal_weight"):
         FdkSettings(joint_proximal_weight=0.0)
+
+
+def test_joint_free_patella_frames_meet_the_residual_check():
+    """With the free patella (analytic groove, its QP solved again with the quadriceps'
+    tension part): stance frames converge with all ten residuals within tolerance and give
+    the alternation's states within the tolerance's precision (0.5 deg, 0.5 mm)."""
+    button, groove = patellar_geometry(interference_m=1e-3)
+    pf = GrooveContact(button, groove)
+    out = [fdk_trial(generic_gait(n_frames=21), _Implant(), CondyleContact(),
+                     FdkSettings(scheme=scheme), joint_line_y_m=JOINT_LINE, frames=[2, 3, 4],
+                     patellofemoral=pf) for scheme in ("joint", "alternation")]
+    joint, alt = out
+    assert joint.converged.all() and alt.converged.all()
+    assert np.all(np.abs(joint.residual) <= FdkSettings().tolerance)
+    assert np.all(np.abs(joint.patella_residual) <= FdkSettings().moment_tolerance_Nm)
+    d = np.abs(joint.pose - alt.pose)
+    assert np.degrees(d[:, 1:3]).max() < 0.5 and d[:, 3:].max() < 5e-4
