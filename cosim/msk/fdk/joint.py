@@ -2,8 +2,8 @@
 one recruitment QP whose unknowns are the activations, the reserves and the secondary step.
 
 At the state ``z`` (pose and, with a free patella, ``xi``; :class:`~cosim.msk.fdk.FdkKnee`), with
-the activations ``a0`` of the recruitment there (:meth:`StaticOptimisation.solve`, so that the
-convergence test is the alternation's: the residual with the recruitment at the state)::
+the activations ``a0`` held there (the recruitment's at the frame's start, then the last QP's;
+the rows are exact in ``a``, so the QP's optimum does not depend on them)::
 
     minimise    sum_i w_i a_i^2 + sum_j (r_j / r_opt_j)^2 + 1/2 W |d|^2
     subject to  A a + r = tau                         (actuated DOFs at z)
@@ -28,7 +28,8 @@ updated Jacobian is retried with a differenced one; with a differenced one the f
 ``STALLED`` (the caller's coupled fallback then runs). At a converged state ``d = 0`` and the
 secondary rows' multipliers vanish (``W d = J^T nu``), so the activations are the plain
 recruitment's: the joint solve and the alternation have the same solutions and differ only in
-the path.
+the path. The convergence test is the alternation's: the residual with the plain recruitment
+at the state (:meth:`StaticOptimisation.solve`, solved where the one with ``a0`` meets it).
 """
 
 import time
