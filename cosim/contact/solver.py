@@ -86,6 +86,8 @@ _ADDUCTION = 1
 _LATERAL = 5  # medial-lateral translation: also eliminated by the energy descent
 _CLUSTER_SIZE = 2e-3  # [m] x-z cells of the node clusters of the near set
 _MIN_RELIEF = 5e-3  # [m] the dish bound of a flat insert (_dish_bounds)
+_TOUCH = 1e-7  # [m] lowered past the smallest gap so that contact starts (_seat)
+_SEAT_RANGE = 5.5e-3  # [m] the seat moves the femur by at most this once in contact
 _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
@@ -245,74 +247,72 @@ def _residual(implant, q, free, applied, springs, settings, slip, clusters=None)
     return res, r[free], jac[np.ix_(free, free)]
 
 
-def _seat(implant, q, applied, springs, settings, slip, res, clusters=None) -> float:
+def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=None
+          ) -> tuple[float, tuple] | None:
     """Superior position at which the femur, moved along y alone, carries the applied superior
-    load: a bracketed regula-falsi (Illinois) solve of the monotone 1-D force balance."""
+    load, and ``(contact, residual, Jacobian)`` there (:func:`_residual`); None where none is
+    found. Out of contact the femur is first lowered by the smallest gap (plus ``_TOUCH``);
+    then a Newton solve of the monotone 1-D balance ``f(y) = r_y = 0`` with the contact's own
+    derivative ``∂r_y/∂y``: ``f`` is a sum of ramps (every node's pressure grows with its
+    penetration) and so convex, a Newton step from the deep side (``f >= 0``) never crosses the
+    root, one from the shallow side at most once; once both sides are known, a Newton point
+    outside the bracket is replaced by the bracket's false position (secant). Once in contact
+    the femur moves by at most ``_SEAT_RANGE`` (a start far from any seat, e.g. deep in the
+    insert at 20 deg adduction, is left to the pose solve)."""
+    sup = int(np.flatnonzero(free).tolist().index(_SUPERIOR))
+    y = float(q[_SUPERIOR])
 
-    def excess(y):
+    def at(y_t):
         trial = q.copy()
-        trial[_SUPERIOR] = y
-        if isinstance(clusters, _NearSet):
-            r, _ = contact_state(implant, trial, settings, slip=slip, nodes=clusters(trial))
-        else:
-            r, _ = contact_state(implant, trial, settings, slip=slip, clusters=clusters)
-        qs, _ = spring_force(trial, springs)
-        return r.generalised_force[_SUPERIOR] + qs[_SUPERIOR] + applied[_SUPERIOR], r
+        trial[_SUPERIOR] = y_t
+        return _residual(implant, trial, free, applied, springs, settings, slip, clusters)
 
-    y_hi = q[_SUPERIOR]
-    f_hi, r_hi = excess(y_hi)
-    if f_hi >= 0:  # already carrying more than the load: rise until it no longer does
-        step = 1e-6
-        while f_hi >= 0 and step < 1e-2:
-            y_lo, f_lo = y_hi, f_hi
-            y_hi = y_hi + step
-            f_hi, r_hi = excess(y_hi)
-            step *= 4.0
-        if f_hi >= 0:
-            return float(q[_SUPERIOR])
-    else:
-        for _ in range(50):  # lower onto the insert: the vertical gap >= the smallest distance
-            if r_hi.in_contact:
-                break
-            gap = r_hi.min_gap_m
-            if not np.isfinite(gap) and isinstance(clusters, _NearSet):  # no node within the
-                trial = q.copy()  # near set's margin (a femur flexed well above the insert)
-                trial[_SUPERIOR] = y_hi
-                every = np.arange(implant.insert.n_nodes)
-                gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
-            elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
-                gap = min(gap, clusters.gap_bound)
-            if not np.isfinite(gap):
-                return float(q[_SUPERIOR])
-            y_hi -= gap
-            f_hi, r_hi = excess(y_hi)
-        step, y_lo, f_lo = 1e-6, y_hi, f_hi
-        while f_lo < 0 and step < 1e-2:
-            y_lo = y_hi - step
-            f_lo, _ = excess(y_lo)
-            if f_lo < 0:
-                y_hi, f_hi = y_lo, f_lo
-            step *= 4.0
-        if f_lo < 0:
-            return float(q[_SUPERIOR])
-    side = 0
-    y = y_hi
-    for _ in range(40):  # f_lo >= 0 at y_lo < y_hi where f_hi < 0
-        y = y_hi - f_hi * (y_hi - y_lo) / (f_hi - f_lo)
-        f, _ = excess(y)
-        if abs(f) <= settings.force_tolerance_N or abs(y_hi - y_lo) < 1e-12:
+    state = start
+    for _ in range(50):  # lower onto the insert: the vertical gap >= the smallest distance
+        res = state[0]
+        if res.in_contact:
             break
-        if f < 0:
-            y_hi, f_hi = y, f
-            if side == -1:
-                f_lo *= 0.5
-            side = -1
+        gap = res.min_gap_m
+        if not np.isfinite(gap) and isinstance(clusters, _NearSet):  # no node within the
+            trial = q.copy()  # near set's margin (a femur flexed well above the insert)
+            trial[_SUPERIOR] = y
+            every = np.arange(implant.insert.n_nodes)
+            gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
+        elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
+            gap = min(gap, clusters.gap_bound)
+        if not np.isfinite(gap):
+            return None
+        y -= gap + _TOUCH
+        state = at(y)
+    else:
+        return None
+    y_ref = y
+    lo = hi = None  # (y, f): carrying at least the load (deeper) / less than it
+    for _ in range(40):
+        res, r, jac = state
+        f, slope = float(r[sup]), float(jac[sup, sup])
+        if abs(f) <= settings.force_tolerance_N:
+            return y, state
+        if f >= 0:
+            lo = (y, f)
         else:
-            y_lo, f_lo = y, f
-            if side == 1:
-                f_hi *= 0.5
-            side = 1
-    return float(y)
+            hi = (y, f)
+        if lo is not None and hi is not None and abs(hi[0] - lo[0]) < 1e-12:
+            return y, state
+        y_n = y - f / slope if res.in_contact and slope < 0 else np.nan
+        if lo is not None and hi is not None:
+            if not min(lo[0], hi[0]) < y_n < max(lo[0], hi[0]):
+                y_n = hi[0] - hi[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
+        elif not np.isfinite(y_n):  # no usable slope on one side only: step by the cap
+            y_n = y + (settings.max_step_m if f >= 0 else -settings.max_step_m)
+        else:
+            y_n = float(np.clip(y_n, y - settings.max_step_m, y + settings.max_step_m))
+        y_n = float(np.clip(y_n, y_ref - _SEAT_RANGE, y_ref + _SEAT_RANGE))
+        if y_n == y:  # the end of the range, no bracket: a start far from any seat
+            return None
+        y = y_n
+        state = at(y)
+    return (y, state) if lo is not None and hi is not None else None
 
 
 def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
@@ -350,8 +350,10 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
     sup = int(np.flatnonzero(free).tolist().index(_SUPERIOR)) if free[_SUPERIOR] else -1
     if sup >= 0 and applied[_SUPERIOR] < 0 and (
             not res.in_contact or abs(r[sup]) > 0.2 * abs(applied[_SUPERIOR])):
-        q[_SUPERIOR] = _seat(implant, q, applied, springs, settings, slip, res, clusters)
-        res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
+        seated = _seat(implant, q, free, applied, springs, settings, slip, (res, r, jac),
+                       clusters)
+        if seated is not None:
+            q[_SUPERIOR], (res, r, jac) = seated
     pressed = sup >= 0 and applied[_SUPERIOR] < 0
     stiff = free & _STIFF
     options = replace(_LM, max_iterations=settings.max_iterations)
