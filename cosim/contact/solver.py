@@ -585,7 +585,10 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     loading's own free-DOF values since that frame (zero where the loading holds them constant;
     for an FDK cycle, the FDK's solved motion), or from ``guesses[i]`` ((n, 6) poses in the
     loading's frame) where given, and from the former where that fails; a failed frame's pose
-    is no warm start. A frame that fails from its guesses is re-approached in ``n_substeps``
+    is no warm start. A frame that stalls in contact inside the dish is solved once more from
+    its stalled pose (a fresh Jacobian and damping: DM's frame 93 then converges in 13
+    evaluations, where the path following took 910). A frame that still fails is
+    re-approached in ``n_substeps``
     load / motion increments from the last converged frame (path following; before any, from a
     tenth of its load), then restarted from the loading's own initial guess; the best of the
     tries is kept. A pose whose superior or adduction DOF has left the insert's dish
@@ -631,6 +634,9 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
         if not sol.converged and guesses is not None:  # then the cycle's own warm start
             sol = min([sol, solve(pose[i], predicted(i), gen[i], slip, i)],
                       key=lambda t: rank(t, i))
+        if not sol.converged and sol.contact.in_contact and not _off_dish(
+                sol.pose, pose[i], bounds, free):  # a stall: once more from where it stopped
+            sol = min([sol, solve(pose[i], sol.pose, gen[i], slip, i)], key=lambda t: rank(t, i))
         if not sol.converged:
             tries = [sol]
             if last is not None:

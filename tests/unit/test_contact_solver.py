@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cosim.contact import ContactSettings, FrameStatus, Springs, solve_pose
+from cosim.contact.evaluate import contact_state
 from cosim.contact.solver import spring_force
 from cosim.contact.verification import TwoSpheres, sphere_force_linear
 from cosim.implant import Implant, Sphere, flat_slab
@@ -40,6 +41,34 @@ def test_a_cold_start_far_above_the_insert_is_lowered_onto_it(sphere):
     far = solve_pose(sphere, [0, 0, 0, 0, H + 20e-3, 0], PRESCRIBED, load, s)
     assert far.status is FrameStatus.CONVERGED
     assert far.pose[4] == pytest.approx(near.pose[4], abs=1e-7)
+
+
+@pytest.mark.parametrize("start_m", [1e-3, -0.5e-3])
+def test_the_seat_reaches_the_analytic_depth_in_a_few_evaluations(sphere, monkeypatch, start_m):
+    """The superior seat alone (``_seat``), from 1 mm above the slab and from 0.5 mm inside
+    it: the axial balance within the force tolerance at the analytic depth
+    δ = √(F h / (π K R)) (1 %), in at most 12 contact evaluations (Newton with the contact's
+    own derivative; the bracket search it replaced took 61 from above, where lowering by the
+    smallest gap left the sphere touching without contact)."""
+    from cosim.contact import solver
+
+    s = ContactSettings()
+    q = np.array([0, 0, 0, 0, H + start_m, 0.0])
+    free, applied = ~PRESCRIBED, np.array([0, 0, 0, 0, -500.0, 0])
+    near = solver._NearSet(sphere, solver.node_clusters(sphere.insert.node_positions, 2e-3))
+    start = solver._residual(sphere, q, free, applied, Springs.none(), s, None, near)
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return contact_state(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "contact_state", counted)
+    y, (_, r, _) = solver._seat(sphere, q, free, applied, Springs.none(), s, None, start, near)
+    assert abs(r[0]) <= s.force_tolerance_N
+    expected = np.sqrt(500.0 * H / (np.pi * s.aggregate_modulus_Pa * 0.04))
+    assert H - y == pytest.approx(expected, rel=0.01)
+    assert len(calls) <= 12
 
 
 def test_no_load_separates_without_nan(sphere):
