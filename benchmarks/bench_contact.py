@@ -5,19 +5,31 @@ the grid distance (new), JW as loaded before (file frames as a left knee, exact 
 with ``--old``), and DM (fitted frames, grid).
 
     python benchmarks/bench_contact.py [--frames N] [--skip-cad] [--old] [--repeat N]
+        [--baseline REV]
 
 Prints times (evaluations: best of ``--repeat`` x 10; cycles: CPU time of the first cycle,
 which fills a CAD femur's distance grid, and the best of the later ones, at least one; the
-pairs' cycles take turns, so that a shared machine's changing load affects them alike) and
-CPU-time ratios to the parametric pair; it is a script, not a timed test.
+pairs' cycles take turns, so that a shared machine's changing load affects them alike), the
+contact evaluations of the later cycle and CPU-time ratios to the parametric pair; it is a
+script, not a timed test. ``--baseline REV`` first runs the same cycles with the library of git
+revision ``REV`` (exported to a temporary folder, this script run there in a subprocess), then
+prints its numbers beside these and, per pair, the largest frame-by-frame difference of the
+solved poses and of the total / medial / lateral contact forces, new against old (a change of
+the solver's path moves them inside its tolerance, not beyond).
 """
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+import cosim.contact.solver as contact_solver
 from cosim.contact import (
     ContactSettings,
     Iso14243_1Options,
@@ -57,29 +69,95 @@ def bench_evaluations(name: str, implant, repeat: int) -> dict:
                 eval_culled_ms=t_cull * 1e3, eval_jacobian_ms=t_jac * 1e3)
 
 
+def _counting_evaluations() -> list[int]:
+    """Count the pose solver's contact evaluations (a wrapper around the ``contact_state`` it
+    calls); returns the one-element counter."""
+    count = [0]
+    inner = contact_solver.contact_state
+
+    def counted(*args, **kwargs):
+        count[0] += 1
+        return inner(*args, **kwargs)
+
+    contact_solver.contact_state = counted
+    return count
+
+
 def bench_cycles(rows: list[dict], implants: list, frames: list[int], repeat: int) -> None:
     """CPU time of full ISO 14243-1 cycles, the pairs taking turns (round robin), so that a
     change of the machine's load between them affects all alike: the first cycle (which fills a
-    CAD femur's distance grid) and the best of the later ones, at least one."""
+    CAD femur's distance grid) and the best of the later ones, at least one; the contact
+    evaluations, poses and forces of the last cycle."""
     settings = ContactSettings()
+    count = _counting_evaluations()
     loads = [iso14243_1_loading(imp, Iso14243_1Options(n_frames=n))
              for imp, n in zip(implants, frames, strict=True)]
     times: list[list[tuple[float, float]]] = [[] for _ in implants]
     for _ in range(max(repeat, 2)):
         for row, imp, load, out in zip(rows, implants, loads, times, strict=True):
-            cpu, wall = time.process_time(), time.perf_counter()
+            cpu, wall, n0 = time.process_time(), time.perf_counter(), count[0]
             cycle, _ = solve_cycle(imp, load, settings)
             out.append((time.process_time() - cpu, time.perf_counter() - wall))
             row.update(converged=int(cycle.converged.sum()),
-                       max_residual=float(cycle.residual.max()))
+                       max_residual=float(cycle.residual.max()), evaluations=count[0] - n0,
+                       pose=cycle.pose.tolist(), force_N=np.stack(
+                           [cycle.force_total_N, cycle.force_medial_N, cycle.force_lateral_N],
+                           axis=1).tolist())
     for row, n, out in zip(rows, frames, times, strict=True):
         cold_cpu, (warm_cpu, warm_wall) = out[0][0], min(out[1:])
         row.update(frames=n, cold_cpu_s=cold_cpu, warm_cpu_s=warm_cpu, warm_wall_s=warm_wall)
-        print(f"{row['name']:<22} nodes {row['nodes']:>6}  eval {row['eval_ms']:7.2f} ms  "
-              f"culled {row['eval_culled_ms']:7.2f} ms  +Jacobian {row['eval_jacobian_ms']:7.2f}"
-              f" ms  | {n}-frame ISO 14243-1 cycle CPU {cold_cpu:6.2f} s first, "
-              f"{warm_cpu:6.2f} s after (wall {warm_wall:6.2f} s, "
-              f"{warm_cpu / n * 1e3:6.1f} ms/frame), converged {row['converged']}/{n}")
+
+
+def report(rows: list[dict], label: str = "") -> None:
+    """One line per pair, then the CPU-time ratios to the first (parametric) pair."""
+    for row in rows:
+        n = row["frames"]
+        print(f"{label}{row['name']:<22} nodes {row['nodes']:>6}  eval {row['eval_ms']:7.2f} ms"
+              f"  culled {row['eval_culled_ms']:7.2f} ms  +Jacobian "
+              f"{row['eval_jacobian_ms']:7.2f} ms  | {n}-frame ISO 14243-1 cycle CPU "
+              f"{row['cold_cpu_s']:6.2f} s first, {row['warm_cpu_s']:6.2f} s after (wall "
+              f"{row['warm_wall_s']:6.2f} s, {row['warm_cpu_s'] / n * 1e3:6.1f} ms/frame), "
+              f"{row['evaluations']} contact evaluations, converged {row['converged']}/{n}")
+    a = rows[0]
+    for b in rows[1:]:
+        per_frame = b["frames"] / a["frames"]
+        print(f"{label}ratio {b['name']} / parametric: eval {b['eval_ms'] / a['eval_ms']:.1f}x, "
+              f"+Jacobian {b['eval_jacobian_ms'] / a['eval_jacobian_ms']:.1f}x, cycle CPU "
+              f"{b['warm_cpu_s'] / a['warm_cpu_s'] / per_frame:.2f}x (first cycle "
+              f"{b['cold_cpu_s'] / a['cold_cpu_s'] / per_frame:.2f}x), evaluations "
+              f"{b['evaluations'] / a['evaluations'] / per_frame:.2f}x")
+
+
+def compare(old: list[dict], new: list[dict], revision: str) -> None:
+    """New against ``revision``, per pair: CPU and evaluations, and the largest frame-by-frame
+    difference of the poses (rotations [deg], translations [um]) and forces [N]."""
+    for a, b in zip(old, new, strict=True):
+        dq = np.abs(np.array(b["pose"]) - np.array(a["pose"]))
+        df = np.abs(np.array(b["force_N"]) - np.array(a["force_N"])).max(axis=0)
+        print(f"{b['name']:<22} CPU new / {revision} {b['warm_cpu_s'] / a['warm_cpu_s']:.2f} "
+              f"(first cycle {b['cold_cpu_s'] / a['cold_cpu_s']:.2f}), evaluations "
+              f"{a['evaluations']} -> {b['evaluations']}, converged {a['converged']} -> "
+              f"{b['converged']}; max |new - old| over frames: rotation "
+              f"{np.degrees(dq[:, :3].max()):.2e} deg, translation {dq[:, 3:].max() * 1e6:.3f} um"
+              f" (frame {int(dq[:, 3:].max(axis=1).argmax())}), force total / medial / lateral "
+              f"{df[0]:.3f} / {df[1]:.3f} / {df[2]:.3f} N")
+
+
+def baseline(argv: list[str], revision: str) -> list[dict]:
+    """The same runs with the library of ``revision`` (this script run in a subprocess on the
+    exported revision, its rows handed back as JSON)."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as folder:
+        src = Path(folder) / "src"
+        src.mkdir()
+        archive = subprocess.run(["git", "-C", str(root), "archive", revision], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+        saved = Path(folder) / "baseline.json"
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv, "--save",
+                        str(saved)], check=True, cwd=src, env=dict(os.environ,
+                                                                   PYTHONPATH=str(src)))
+        return json.loads(saved.read_text())
 
 
 def _cad_implants(root: Path, old: bool) -> list[tuple[str, object]]:
@@ -123,7 +201,15 @@ def main() -> None:
     parser.add_argument("--old", action="store_true", help="also the JW pair as loaded before")
     parser.add_argument("--data-dir", default=None,
                         help="reference data (default: $COSIM_DATA_DIR, else ../shared/data)")
-    args = parser.parse_args()
+    parser.add_argument("--baseline", metavar="REV",
+                        help="first run the same with the library of this git revision")
+    parser.add_argument("--save", help=argparse.SUPPRESS)  # a --baseline subprocess's rows
+    argv = sys.argv[1:]
+    args = parser.parse_args(argv)
+    old = None
+    if args.baseline:
+        i = argv.index("--baseline")
+        old = baseline(argv[:i] + argv[i + 2:], args.baseline)
     named = [("parametric cr_conforming",
               build_implant(DESIGNS["cr_conforming"], element_size=1e-3), 101)]
     root = find_data_dir(args.data_dir) or ROOT.parent / "shared" / "data"
@@ -134,13 +220,14 @@ def main() -> None:
         named += [(name, implant, args.frames) for name, implant in cad]
     rows = [bench_evaluations(name, implant, args.repeat) for name, implant, _ in named]
     bench_cycles(rows, [imp for _, imp, _ in named], [n for _, _, n in named], args.repeat)
-    a = rows[0]
-    for b in rows[1:]:
-        per_frame = b["frames"] / a["frames"]
-        print(f"ratio {b['name']} / parametric: eval {b['eval_ms'] / a['eval_ms']:.1f}x, "
-              f"+Jacobian {b['eval_jacobian_ms'] / a['eval_jacobian_ms']:.1f}x, cycle CPU "
-              f"{b['warm_cpu_s'] / a['warm_cpu_s'] / per_frame:.1f}x "
-              f"(first cycle {b['cold_cpu_s'] / a['cold_cpu_s'] / per_frame:.1f}x)")
+    if args.save:
+        Path(args.save).write_text(json.dumps(rows))
+        return
+    if old is not None:
+        report(old, f"[{args.baseline}] ")
+    report(rows, "[this] " if old is not None else "")
+    if old is not None:
+        compare(old, rows, args.baseline)
 
 
 if __name__ == "__main__":
