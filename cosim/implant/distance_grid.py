@@ -31,7 +31,8 @@ normalised analytic gradient of the same sum. Inside one cell the sum is a tricu
 (``a = (C ⊗ C ⊗ C) D`` with C the 4 x 4 Catmull-Rom basis matrix) are computed once per cell,
 the first time a query classifies it, and stored contiguously, so a query gathers one row of 64
 values and evaluates the polynomial and its gradient by Horner's rule; a query in a cell
-already known to lie in the band and to be smooth takes this path alone.
+already known to lie in the band and to be smooth takes this path alone, and one in a cell
+known to lie in the band with a kink goes straight to the exact distance.
 
 A query is evaluated exactly instead when a second difference of the exact normals of its 64
 nodes along a grid line exceeds ``max_normal_kink`` (about (h / R)² on a smooth field of radius
@@ -248,7 +249,8 @@ class DistanceGrid:
         cell = np.floor(g).astype(np.int64)
         in_grid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
         cells = np.where(in_grid, cell @ self._strides, 0)  # cell 0 is never classified
-        ready = self._cell_state.ravel()[cells] == 3  # smooth, and its corners prove |d| <= band
+        state = self._cell_state.ravel()[cells]
+        ready = state == 3  # smooth, and its corners prove |d| <= band
         if ready.all():
             return self._interpolate(cells, g - cell)
         d = np.empty(len(p))
@@ -256,9 +258,14 @@ class DistanceGrid:
         if ready.any():
             s = np.flatnonzero(ready)
             d[s], normal[s] = self._interpolate(cells[s], g[s] - cell[s])
-        rest = np.flatnonzero(~ready)
-        d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
-                                              cells[rest])
+        kink = state == 4  # a kink whose corners prove |d| <= band: what _general gives too
+        if kink.any():
+            k = np.flatnonzero(kink)
+            d[k], normal[k] = self.exact.signed_distance(p[k])
+        rest = np.flatnonzero(~ready & ~kink)
+        if len(rest):
+            d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
+                                                  cells[rest])
         return d, normal
 
     def _general(self, p: Array, g: Array, cell: NDArray[np.int64], in_grid: NDArray[np.bool_],

@@ -121,6 +121,29 @@ def test_far_points_get_a_bound_and_values_do_not_depend_on_query_order(femur):
     assert close[near].all()
 
 
+def test_classified_cells_take_the_short_paths_with_the_general_paths_values(femur):
+    """Points near the whole component (rims included): queried again once their cells are
+    classified, those in smooth in-band cells are interpolated and those in kink cells with
+    in-band corners get the exact distance directly; every value and normal is bit for bit
+    what the general path (box, far field, classification, exact) gives."""
+    rng = np.random.default_rng(4)
+    v = femur.vertices
+    p = v[rng.choice(len(v), 600)] + rng.uniform(-1e-3, 1e-3, (600, 3))
+    grid = DistanceGrid(femur, spacing=0.5e-3)
+    grid.signed_distance(p)  # fills and classifies the cells
+    d, n = grid.signed_distance(p)
+    g = (p - grid.origin) / grid.spacing
+    cell = np.floor(g).astype(np.int64)
+    in_grid = np.all((cell >= 1) & (cell <= grid.shape - 3), axis=1)
+    cells = np.where(in_grid, cell @ grid._strides, 0)
+    state = grid._cell_state.ravel()[cells]
+    assert (state == 4).sum() >= 5 and (state == 3).sum() >= 100  # both short paths are used
+    d_general, n_general = grid._general(p, g, cell, in_grid, cells)
+    assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
+    kink = state == 4
+    assert np.array_equal(d[kink], femur.signed_distance(p[kink])[0])
+
+
 def test_mesh_femur_uses_the_grid_and_mirrors_it(femur):
     mf = MeshFemur(femur.vertices, femur.faces, grid_spacing=0.5e-3)
     p = _near_points(femur, 50, 1e-3, seed=4)
