@@ -27,7 +27,7 @@ from cosim.contact.waveforms import Activity
 from cosim.core.errors import InputError
 from cosim.core.frames import POSE_DOFS
 from cosim.wear.settings import WearLaw
-from orchestrator.schedule import MAX_EPOCHS, n_epochs
+from orchestrator.schedule import MAX_EPOCHS, ChangeMeasure, n_epochs
 
 __all__ = [
     "Arm",
@@ -449,6 +449,13 @@ class ScheduleConfig(_Section):
                     "across it; with wear_substep_cycles, the change the new loads make on the "
                     "epoch-start surface (orchestrator.schedule.AdaptiveEpochs; step_cycles is "
                     "then unused). Default: none (the fixed schedule).")
+    change_measure: ChangeMeasure = Field(
+        ChangeMeasure.NODE_WEAR,
+        description="What change_tolerance bounds: node_wear, the area-weighted node-wise "
+                    "relative change of the wear per cycle; compartment_volume, the relative "
+                    "change of the medial and lateral wear volume per cycle, which falls in "
+                    "proportion to the epoch under FDK loads (orchestrator.schedule; "
+                    "docs/wear.md). Default: node_wear.")
     wear_substep_cycles: float | None = Field(
         None, gt=0,
         description="Longest wear sub-step [cycles]: each epoch's loads are computed once and "

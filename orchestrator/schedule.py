@@ -4,14 +4,15 @@ chosen from the change of the contact state between epochs (``AdaptiveEpochs``).
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
 
 from cosim.core.arrays import readonly
 
-__all__ = ["MAX_EPOCHS", "AdaptiveEpochs", "Epoch", "contact_state_change", "epoch_boundaries",
-           "epochs", "n_epochs", "substep_boundaries"]
+__all__ = ["MAX_EPOCHS", "AdaptiveEpochs", "ChangeMeasure", "Epoch", "compartment_volume_change",
+           "contact_state_change", "epoch_boundaries", "epochs", "n_epochs", "substep_boundaries"]
 
 #: most epochs a schedule may have (the reference study has 17; each epoch runs every stage once)
 MAX_EPOCHS = 1000
@@ -137,6 +138,43 @@ def contact_state_change(rate_before: NDArray, rate_now: NDArray, areas_m2: NDAr
     return change / scale
 
 
+def compartment_volume_change(rate_before: NDArray, rate_now: NDArray, areas_m2: NDArray,
+                              compartments: NDArray) -> float:
+    """Relative change of the compartments' wear volume per cycle between two states [-].
+
+    ``V_c = Σ_{j∈c} A_j r_j`` is compartment ``c``'s wear volume per cycle [m^3/cycle] (``r``
+    the per-node wear depth per cycle [m/cycle], ``A`` the node areas [m^2]);
+
+        η_V = Σ_c |V_c,now − V_c,before| / Σ_j A_j |r_j,now|.
+
+    Error estimate: an epoch of ``L`` cycles that holds the state of its start while the true
+    state moves on linearly to the next epoch's gets each compartment's volume wrong by
+    ``½ L |ΔV_c|``, a relative wear error of ``η_V / 2`` — the same first-order bound as
+    :func:`contact_state_change`, for the quantities a study reports (medial and lateral wear
+    volume) instead of node by node. Nodes at the contact's edge that enter contact under one
+    state while their neighbours leave it cancel in ``V_c``; in the node-wise L1 change they add,
+    which under the area law (a node's slip counts fully or not at all) gives that measure a
+    floor that shorter epochs barely lower (docs/wear.md). A redistribution of the wear inside a
+    compartment at equal volume is not seen. 0 when neither state wears.
+    """
+    a = np.asarray(areas_m2, dtype=float)
+    now = np.asarray(rate_now, dtype=float)
+    diff = a * (now - np.asarray(rate_before, dtype=float))
+    comp = np.asarray(compartments)
+    scale = float(a @ np.abs(now))
+    change = sum(abs(float(diff[comp == c].sum())) for c in np.unique(comp))
+    if scale == 0.0:
+        return 0.0 if change == 0.0 else math.inf
+    return change / scale
+
+
+class ChangeMeasure(StrEnum):
+    """What ``AdaptiveEpochs`` measures the change of the contact state with."""
+
+    NODE_WEAR = "node_wear"                    # contact_state_change: node-wise L1
+    COMPARTMENT_VOLUME = "compartment_volume"  # compartment_volume_change
+
+
 class AdaptiveEpochs:
     """Epochs whose lengths follow the change of the contact state (error control).
 
@@ -157,7 +195,9 @@ class AdaptiveEpochs:
     epoch ``i`` due to the loads alone: the epoch-start surface under epoch ``i``'s loads
     (:meth:`observe`) against the same surface under epoch ``i-1``'s (:meth:`observe_held`); an
     arm without a held observation (one whose loads are not recomputed, the fixed arm) has no
-    load change. The first epochs
+    load change. ``measure`` picks the change: node by node (:func:`contact_state_change`) or
+    by compartment volume (:func:`compartment_volume_change`, which falls in proportion to the
+    epoch under FDK loads where the node-wise change keeps a floor). The first epochs
     are the given ``initial_epochs_cycles`` (at least two are needed before the first estimate;
     with one, the second epoch repeats its length). A remainder shorter than the minimum is
     joined to the last epoch. Iterate it lazily and call :meth:`observe` with every arm's damage
@@ -171,16 +211,25 @@ class AdaptiveEpochs:
     end_cycles : end of the study [cycles].
     min_epoch_cycles, max_epoch_cycles : bounds of the chosen lengths [cycles].
     held_loads : measure the change due to the loads alone (above).
+    measure : the change measure (above).
+    compartments : (k,) compartment label per node (``measure`` COMPARTMENT_VOLUME only).
     """
 
     def __init__(self, areas_m2, tolerance: float, initial_epochs_cycles, end_cycles: float,
-                 min_epoch_cycles: float, max_epoch_cycles: float, held_loads: bool = False):
+                 min_epoch_cycles: float, max_epoch_cycles: float, held_loads: bool = False,
+                 measure: ChangeMeasure = ChangeMeasure.NODE_WEAR, compartments=None):
         if not (tolerance > 0 and math.isfinite(tolerance)):
             raise ValueError("tolerance must be a positive number")
         if not (0 < min_epoch_cycles <= max_epoch_cycles and end_cycles > 0):
             raise ValueError("need 0 < min_epoch_cycles <= max_epoch_cycles and end_cycles > 0")
         if not initial_epochs_cycles or any(x <= 0 for x in initial_epochs_cycles):
             raise ValueError("give at least one positive initial epoch length")
+        measure = ChangeMeasure(measure)
+        if measure is ChangeMeasure.COMPARTMENT_VOLUME and (
+                compartments is None or np.shape(compartments) != np.shape(areas_m2)):
+            raise ValueError("the compartment_volume measure needs one compartment label per node")
+        self.measure = measure
+        self.compartments = None if compartments is None else np.asarray(compartments)
         self.areas_m2 = np.asarray(areas_m2, dtype=float)
         self.tolerance = float(tolerance)
         self.initial = [float(x) for x in initial_epochs_cycles]
@@ -208,16 +257,22 @@ class AdaptiveEpochs:
         self.held.setdefault(index, {})[arm] = (np.asarray(wear_depth_m, dtype=float)
                                                 / max(cycles, 1e-300))
 
+    def _measure(self, rate_before: NDArray, rate_now: NDArray) -> float:
+        if self.measure is ChangeMeasure.COMPARTMENT_VOLUME:
+            return compartment_volume_change(rate_before, rate_now, self.areas_m2,
+                                             self.compartments)
+        return contact_state_change(rate_before, rate_now, self.areas_m2)
+
     def _change(self, i: int) -> float:
         if self.held_loads:
             held, now = self.held.get(i, {}), self.rates[i]
-            return max((contact_state_change(held[a], now[a], self.areas_m2)
-                        for a in sorted(set(held) & set(now))), default=0.0)
+            return max((self._measure(held[a], now[a]) for a in sorted(set(held) & set(now))),
+                       default=0.0)
         before, now = self.rates[i - 1], self.rates[i]
         arms = sorted(set(before) & set(now))
         if not arms:
             raise ValueError(f"no arm observed in both epochs {i - 1} and {i}")
-        return max(contact_state_change(before[a], now[a], self.areas_m2) for a in arms)
+        return max(self._measure(before[a], now[a]) for a in arms)
 
     def next_length(self, i: int) -> float:
         """Length of epoch ``i`` [cycles] from the observations of epochs ``< i``."""

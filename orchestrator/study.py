@@ -117,7 +117,8 @@ def _schedule(config: StudyConfig, insert0: Insert) -> list[Epoch] | AdaptiveEpo
         return study_epochs(config)
     return AdaptiveEpochs(insert0.node_areas, s.change_tolerance, s.initial_epochs_cycles,
                           s.end_cycles, s.min_epoch_cycles, s.max_epoch_cycles,
-                          held_loads=s.wear_substep_cycles is not None)
+                          held_loads=s.wear_substep_cycles is not None,
+                          measure=s.change_measure, compartments=insert0.compartment)
 
 
 def _wear_per_cycle(stages: Stages, insert: Insert, loading: KneeLoading, cycles: float,
