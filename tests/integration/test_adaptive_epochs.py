@@ -202,3 +202,19 @@ def test_held_loads_control_resumes_to_the_same_schedule(held_run, tmp_path, mon
         r, u = read_summary(results, arm), read_summary(held_run, arm)
         np.testing.assert_array_equal(r["cycles"], u["cycles"])
         np.testing.assert_allclose(r["wear_volume_mm3"], u["wear_volume_mm3"], rtol=1e-12)
+
+
+def test_compartment_volume_control_keeps_the_coupled_wear_of_the_fine_schedule(quarter_run,
+                                                                              tmp_path):
+    """The same held-loads control measured by the compartments' wear volume
+    (``change_measure: compartment_volume``): the sphere's loads follow the wear, so the load
+    epochs still shorten below 0.5 Mc, and both arms' 7 Mc wear stays within 1 % of loads and
+    surface renewed every 0.25 Mc."""
+    text = HELD.replace("wear_substep_cycles: 2.5e5", "wear_substep_cycles: 2.5e5,\n"
+                        "           change_measure: compartment_volume")
+    results = _run(text, tmp_path)
+    assert np.diff(read_summary(results, "coupled")["cycles"])[2:].max() < 5e5
+    for arm in ("coupled", "fixed"):
+        v = read_summary(results, arm)["wear_volume_mm3"][-1]
+        assert v == pytest.approx(read_summary(quarter_run, arm)["wear_volume_mm3"][-1],
+                                  rel=0.01)
