@@ -17,7 +17,9 @@ each of ``--schedules``:
 * ``uniform:STEP``: uniform load epochs of STEP cycles (with the sub-steps: the loads renewed every
   STEP; the finest is the schedule-converged answer the others are compared with),
 * ``tol:TOL``: the error-controlled schedule (``schedule.change_tolerance``; with wear sub-steps
-  the controller measures the change the new loads make on the epoch-start surface).
+  the controller measures the change the new loads make on the epoch-start surface),
+* ``voltol:TOL``: the same measured by the compartments' wear volume
+  (``schedule.change_measure: compartment_volume``).
 
 Prints, per run, the load-source evaluations, the contact cycles (sub-steps and the controller's
 extra cycles included), the 30 Mc wear and creep volume, worn area, the wear volume's difference
@@ -42,8 +44,8 @@ KEYS = ("n_load_evaluations", "n_contact_cycles", "n_epochs", "wear_volume_mm3",
 
 
 def schedule_settings(name: str) -> list[str]:
-    """The ``--set`` overrides of a schedule named ``reference``, ``uniform:STEP`` or
-    ``tol:TOL``."""
+    """The ``--set`` overrides of a schedule named ``reference``, ``uniform:STEP``,
+    ``tol:TOL`` or ``voltol:TOL``."""
     kind, _, value = name.partition(":")
     if kind == "reference" and not value:
         return []
@@ -52,7 +54,10 @@ def schedule_settings(name: str) -> list[str]:
         return [f"schedule.step_cycles={step}", f"schedule.initial_epochs_cycles=[{step}]"]
     if kind == "tol" and value:
         return [f"schedule.change_tolerance={float(value)}"]
-    raise SystemExit(f"unknown schedule {name!r}: reference, uniform:STEP or tol:TOL")
+    if kind == "voltol" and value:
+        return [f"schedule.change_tolerance={float(value)}",
+                "schedule.change_measure=compartment_volume"]
+    raise SystemExit(f"unknown schedule {name!r}: reference, uniform:STEP, tol:TOL or voltol:TOL")
 
 
 def report(runs: dict[str, dict], title: str) -> None:
@@ -70,7 +75,7 @@ def report(runs: dict[str, dict], title: str) -> None:
               f"{r['creep_volume_mm3']:9.2f} {r['worn_area_mm2']:9.1f} {r['wall_s']:7.1f} "
               f"{r['cpu_s']:7.1f}")
     for name, r in runs.items():
-        if name.startswith("tol") or name == "reference":
+        if name.startswith(("tol", "voltol")) or name == "reference":
             print(f"  {name} boundaries (Mc): " + " ".join(f"{c / 1e6:.3g}" for c in r["cycles"]))
             if finest:
                 f = runs[finest]
