@@ -453,9 +453,9 @@ class ScheduleConfig(_Section):
         ChangeMeasure.NODE_WEAR,
         description="What change_tolerance bounds: node_wear, the area-weighted node-wise "
                     "relative change of the wear per cycle; compartment_volume, the relative "
-                    "change of the medial and lateral wear volume per cycle, which falls in "
-                    "proportion to the epoch under FDK loads (orchestrator.schedule; "
-                    "docs/wear.md). Default: node_wear.")
+                    "change of the medial and lateral wear volume per cycle, without the "
+                    "node-wise measure's edge-flicker floor under FDK loads "
+                    "(orchestrator.schedule; docs/wear.md). Default: node_wear.")
     wear_substep_cycles: float | None = Field(
         None, gt=0,
         description="Longest wear sub-step [cycles]: each epoch's loads are computed once and "

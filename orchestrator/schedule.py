@@ -155,7 +155,8 @@ def compartment_volume_change(rate_before: NDArray, rate_now: NDArray, areas_m2:
     state while their neighbours leave it cancel in ``V_c``; in the node-wise L1 change they add,
     which under the area law (a node's slip counts fully or not at all) gives that measure a
     floor that shorter epochs barely lower (docs/wear.md). A redistribution of the wear inside a
-    compartment at equal volume is not seen. 0 when neither state wears.
+    compartment at equal volume is not seen, nor an error that grows faster than the epoch
+    (under FDK loads the hold's error does, docs/wear.md). 0 when neither state wears.
     """
     a = np.asarray(areas_m2, dtype=float)
     now = np.asarray(rate_now, dtype=float)
@@ -196,8 +197,8 @@ class AdaptiveEpochs:
     (:meth:`observe`) against the same surface under epoch ``i-1``'s (:meth:`observe_held`); an
     arm without a held observation (one whose loads are not recomputed, the fixed arm) has no
     load change. ``measure`` picks the change: node by node (:func:`contact_state_change`) or
-    by compartment volume (:func:`compartment_volume_change`, which falls in proportion to the
-    epoch under FDK loads where the node-wise change keeps a floor). The first epochs
+    by compartment volume (:func:`compartment_volume_change`, without the node-wise change's
+    edge-flicker floor under FDK loads). The first epochs
     are the given ``initial_epochs_cycles`` (at least two are needed before the first estimate;
     with one, the second epoch repeats its length). A remainder shorter than the minimum is
     joined to the last epoch. Iterate it lazily and call :meth:`observe` with every arm's damage
