@@ -133,6 +133,22 @@ def test_shipped_configs_validate(name):
         assert config.load.knee.value == ("rigid" if name == "demo_rigid" else "fdk")
 
 
+def test_converged_zhang_config_is_the_reference_study_on_a_finer_load_schedule():
+    from pathlib import Path
+
+    configs = Path(__file__).parents[2] / "configs"
+    reference, _ = load_config(configs / "zhang2018_ps.yaml")
+    converged, _ = load_config(configs / "zhang2018_ps_converged.yaml")
+    a, b = reference.normalised(), converged.normalised()
+    for key in ("name", "schedule"):
+        a.pop(key), b.pop(key)
+    assert a == b  # the same study but for its name and schedule
+    s = converged.schedule
+    bounds = epoch_boundaries(s.initial_epochs_cycles, s.step_cycles, s.end_cycles)
+    np.testing.assert_allclose(np.diff(bounds), 2.5e5)  # loads renewed every 0.25 Mc
+    assert s.wear_substep_cycles == 2.5e5 and s.creep_substeps_per_decade == 4.0
+
+
 def test_every_key_is_documented():
     from pathlib import Path
 
