@@ -48,7 +48,7 @@ __all__ = ["joint_step", "solve_frame_joint"]
 def _with_force(lin: Linearisation, force) -> Evaluation:
     """The passive evaluation with the residual of the tensions ``force`` (m,) [N] (the other
     fields are the passive ones: enough for a secant update and the inherited Jacobian)."""
-    return replace(lin.passive, residual=lin.passive.residual + lin.residual_per_N @ force)
+    return replace(lin.passive, residual=lin.residual_with(force))
 
 
 def joint_step(knee: FdkKnee, lin: Linearisation, activation, jac):
@@ -58,11 +58,11 @@ def joint_step(knee: FdkKnee, lin: Linearisation, activation, jac):
     the solved unknowns [rad, m]), or None where the QP's system is singular."""
     so = knee.recruitment
     f0 = knee.lm.max_force_N
-    var, rows = knee.block(None)
+    _, rows = knee.block(None)
     tol, cap = knee.tol[rows], knee.cap[rows]
     a0 = np.asarray(activation, dtype=float)
     g_mat = lin.residual_per_N * f0 / tol[:, None]
-    r0 = (lin.passive.residual + lin.residual_per_N @ (a0 * f0)) / tol
+    r0 = lin.residual_with(a0 * f0) / tol
     j_mat = jac * cap / tol[:, None]
     prox = np.full(len(rows), knee.settings.joint_proximal_weight)
     try:
@@ -103,7 +103,7 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             status = FdkFrameStatus.RECRUITMENT_FAILED
             break
         force = act * f0
-        r = lin.passive.residual + lin.residual_per_N @ force
+        r = lin.residual_with(force)
         if np.all(np.abs(r) <= tol):
             if recruited:
                 status = FdkFrameStatus.CONVERGED
@@ -134,13 +134,13 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
         if step is not None and step[0].success:
             held = step[0].activation * f0
             dz = step[1] / max(1.0, float(np.abs(step[1] / cap).max()))
-            g = cap * (lin.passive.residual + lin.residual_per_N @ held)
+            g = cap * lin.residual_with(held)
             alpha = 1.0
             while alpha > 1e-6:
                 p = z.copy()
                 p[var] += alpha * dz
                 trial = knee.linearise(*args, p)
-                g_t = cap * (trial.passive.residual + trial.residual_per_N @ held)
+                g_t = cap * trial.residual_with(held)
                 if 0.5 * (g + g_t) @ (alpha * dz / cap) < 0.0:
                     accepted = trial
                     break

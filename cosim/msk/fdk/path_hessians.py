@@ -36,7 +36,7 @@ def _pose_rotation(pose, knee_m_insert0) -> tuple[NDArray, NDArray]:
     """``K R_tf^T`` (3, 3) and its derivatives in the pose angles (3 angles, 3, 3)
     (:func:`cosim.core.frames.pose_rotation_derivatives`)."""
     k = np.asarray(knee_m_insert0, dtype=float)[:3, :3]
-    rt, drt, _ = pose_rotation_derivatives(pose)
+    rt, drt = pose_rotation_derivatives(pose, second=False)
     return k @ rt, np.einsum("ij,ajk->aik", k, drt)
 
 

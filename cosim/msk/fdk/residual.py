@@ -114,6 +114,11 @@ class Linearisation:
     tau: NDArray[np.float64]
     loads: tuple
 
+    def residual_with(self, force) -> NDArray[np.float64]:
+        """The residual (n,) with the recruited tensions ``force`` (m,) [N]:
+        ``passive.residual + residual_per_N F``."""
+        return self.passive.residual + self.residual_per_N @ force
+
 
 def _expanded_pf(c0, m0: NDArray[np.float64], m: NDArray[np.float64]) -> LinearisedPatellofemoral:
     """:class:`LinearisedPatellofemoral` of the result ``c0`` at the pose ``m0`` (4, 4), at the
@@ -630,7 +635,7 @@ class FdkKnee:
     def _reduced(self, tau, maps):
         """Generalised forces conjugate to the pose (6,) and to xi (5,) (or None) from the joint
         forces: ``S tau_tf + (dq_pf/dpose)^T tau_pf`` and ``(dq_pf/dxi)^T tau_pf``."""
-        g_pose = self.sign * tau[self.tf]
+        g_pose = (self.sign * tau[self.tf].T).T  # tau (n,) or a matrix of columns (n, m)
         if maps is None:
             return g_pose, None
         dxi, dpose = maps
@@ -729,13 +734,8 @@ class FdkKnee:
         loads = self._passive_loads(q_frame, grf, z, jacobians=True)
         passive = self._evaluation(z, v, a, loads, None)
         geo, maps = loads[2], loads[1]
-        arms_all = -np.asarray(geo.moment_arms, dtype=float)
-        g_pose = self.sign[:, None] * arms_all[self.tf]
-        per_n = g_pose[SECONDARY]
-        if maps is not None:
-            dxi, dpose = maps
-            per_n = np.vstack([(g_pose + dpose.T @ arms_all[self.pf])[SECONDARY],
-                               dxi.T @ arms_all[self.pf]])
+        g_pose, g_xi = self._reduced(-np.asarray(geo.moment_arms, dtype=float), maps)
+        per_n = g_pose[SECONDARY] if g_xi is None else np.vstack([g_pose[SECONDARY], g_xi])
         arms, tau_act = self._actuated(passive.tau, geo, maps, loads[4])
         return Linearisation(np.array(z, dtype=float), passive, per_n, arms, tau_act, loads)
 

@@ -227,10 +227,9 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
         fr = solve_frame_joint(knee, *args, z0)
         if fr.converged or s.coupled_iterations == 0:
             return fr
+        # either result of the fallback is the recruitment at its state with its residual
         z, ev, sol, k, status = _coupled(knee, args, fr.z, fr.evaluation, fr.recruitment,
                                          fr.status)
-        if status is not FdkFrameStatus.CONVERGED:
-            sol, ev = knee.recruit_and_evaluate(*args, z)
         return FrameSolve(z, ev, sol, fr.iterations + k, fr.passes, status)
     z = np.array(z0, dtype=float)
     its, passes, sol, force = 0, 0, None, None
