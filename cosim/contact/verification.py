@@ -396,6 +396,9 @@ def femoral_axis_offset() -> list[CaseResult]:
     ]
 
 
+_SPLIT_SHARES = (0.6, 0.7, 0.8)  # the msk split's medial shares of the hand-off's frames
+
+
 def _carried_load_line(mirrored: bool):
     """The hand-off of a three-frame cycle with its load line on the two-cup insert (module
     docstring): (line z_F (3,), resultant z (3,), contact medial share (3,), converged)."""
@@ -404,7 +407,7 @@ def _carried_load_line(mirrored: bool):
     implant = Implant(TwoSpheres(0.03, d), insert.mirrored() if mirrored else insert,
                       neutral_pose=(0.0, 0.0, 0.0, 0.0, H, 0.0), name="two-cups")
     z_m, z_l = compartment_contact_centres(implant)[:, 2]
-    share = np.array([0.6, 0.7, 0.8])
+    share = np.array(_SPLIT_SHARES)
     total = np.array([800.0, 2000.0, 2400.0])
     line = share * z_m + (1.0 - share) * z_l
     n = len(total)
@@ -414,10 +417,8 @@ def _carried_load_line(mirrored: bool):
     out, _ = solve_cycle(implant, loading_from_knee_cycle(cycle, implant))
     resultant = []
     for q in out.pose:
-        c = evaluate_contact(implant, q, ContactSettings())
-        origin = q[3:]
-        m_o = c.moment_Nm + np.cross(c.moment_point_m - origin, c.force_N)
-        resultant.append(origin[2] - m_o[0] / c.force_N[1])
+        c = evaluate_contact(implant, q, ContactSettings())  # moment about the origin q[3:]
+        resultant.append(q[5] - c.moment_Nm[0] / c.force_N[1])
     return line, np.array(resultant), out.force_medial_N / out.force_total_N, \
         bool(out.converged.all())
 
@@ -441,7 +442,7 @@ def load_line_hand_off() -> list[CaseResult]:
               float(np.abs(share_l - share).max()), 1e-9, scale=1.0),
         check("split centres: contact share = split share (two cups)",
               "max |share_contact - share_split|", 0.0,
-              float(np.abs(share - [0.6, 0.7, 0.8]).max()), 0.01, scale=1.0,
+              float(np.abs(share - _SPLIT_SHARES).max()), 0.01, scale=1.0,
               note="physical, not convergence: the cups' forces tilt with the solved "
                    "adduction (0.4-2.4 mrad)"),
     ]

@@ -125,12 +125,10 @@ class GaitTrial:
             object.__setattr__(self, key, a)
         object.__setattr__(self, "body_mass_kg", float(self.body_mass_kg))
         if self.foreign_contact is not None:
-            f = np.asarray(self.foreign_contact)
+            f = readonly(self.foreign_contact)
             if f.shape != (n,) or f.dtype != bool:
                 raise InputError(f"foreign_contact must be a ({n},) bool array, got "
                                  f"{f.dtype} {f.shape}", src)
-            f = f.copy()
-            f.flags.writeable = False
             object.__setattr__(self, "foreign_contact", f)
 
     @property
