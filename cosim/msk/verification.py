@@ -76,7 +76,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from cosim.core.frames import pose_matrix
+from cosim.core.frames import Side, pose_matrix
 from cosim.core.verification import CaseResult, check
 from cosim.implant.patella import PatellarButton, TrochlearGroove
 from cosim.msk.dynamics import (
@@ -284,16 +284,24 @@ _SOLVE_FRACTION = 0.02  # the sweeps' solver tolerance / the checked tolerance
 _AGREEMENT_FRACTION = 0.01  # the schemes' solver tolerance in the agreement case (case 7)
 
 
-def _tight(settings):
-    """``settings`` with both residual tolerances at :data:`_SOLVE_FRACTION` of their value."""
-    return replace(settings, force_tolerance_N=settings.force_tolerance_N * _SOLVE_FRACTION,
-                   moment_tolerance_Nm=settings.moment_tolerance_Nm * _SOLVE_FRACTION)
+def _tight(settings, fraction: float = _SOLVE_FRACTION):
+    """``settings`` with both residual tolerances at ``fraction`` of their value."""
+    return replace(settings, force_tolerance_N=settings.force_tolerance_N * fraction,
+                   moment_tolerance_Nm=settings.moment_tolerance_Nm * fraction)
 
 
-def _margin_note(row: CaseResult) -> CaseResult:
-    """The row with its margin stated in its note (a convergence-driven check)."""
-    return replace(row, note=f"solved to {_SOLVE_FRACTION:g} x the FDK tolerances; margin "
-                             f"{row.margin:.2g} of the tolerance (aim <= 0.1)")
+def _margin_note(row: CaseResult,
+                 note: str = f"solved to {_SOLVE_FRACTION:g} x the FDK tolerances") -> CaseResult:
+    """The row with ``note`` and its margin (a check whose error is a convergence one)."""
+    return replace(row, note=f"{note}; margin {row.margin:.2g} of the tolerance (aim <= 0.1)")
+
+
+class _FdkImplant:
+    """The minimum :func:`~cosim.msk.fdk.fdk_trial` reads when the joint line is given: the
+    side and the neutral pose."""
+
+    def __init__(self, side: Side = Side.RIGHT):
+        self.side, self.neutral_pose = side, _FDK_NEUTRAL
 
 
 def fdk_ligament_energy_gradient() -> CaseResult:
@@ -369,14 +377,9 @@ def fdk_passive_flexion_sweep() -> list[CaseResult]:
 
 def _left_and_right_fdk(frames, patellofemoral=None):
     """FDK results of the right and the left generic trial (right-leg form) at ``frames``."""
-    from cosim.core.frames import Side
     from cosim.msk.fdk import FdkSettings, fdk_trial
 
-    class _Implant:  # the minimum fdk_trial reads: side, neutral pose, insert compartments
-        def __init__(self, side):
-            self.side, self.neutral_pose = side, _FDK_NEUTRAL
-
-    return [fdk_trial(generic_gait(n_frames=21, side=side), _Implant(side), CondyleContact(),
+    return [fdk_trial(generic_gait(n_frames=21, side=side), _FdkImplant(side), CondyleContact(),
                       FdkSettings(), joint_line_y_m=_FDK_JOINT_LINE, frames=frames,
                       patellofemoral=patellofemoral)
             for side in (Side.RIGHT, Side.LEFT)]
@@ -386,31 +389,24 @@ def fdk_joint_agrees_with_alternation() -> list[CaseResult]:
     """The joint and the alternation scheme on the generic cycle (21 frames, analytic
     condyles) at :data:`_AGREEMENT_FRACTION` of the tolerances: every frame converged in
     both, poses within (0.1 deg, 0.1 mm), total contact force within 1 %."""
-    from cosim.core.frames import Side
     from cosim.msk.fdk import FdkSettings, fdk_trial
 
-    class _Implant:  # the minimum fdk_trial reads when the joint line is given
-        side, neutral_pose = Side.RIGHT, _FDK_NEUTRAL
-
-    base = FdkSettings()
-    tight = replace(base, force_tolerance_N=base.force_tolerance_N * _AGREEMENT_FRACTION,
-                    moment_tolerance_Nm=base.moment_tolerance_Nm * _AGREEMENT_FRACTION)
-    alt, joint = (fdk_trial(generic_gait(n_frames=21), _Implant(), CondyleContact(),
+    tight = _tight(FdkSettings(), _AGREEMENT_FRACTION)
+    alt, joint = (fdk_trial(generic_gait(n_frames=21), _FdkImplant(), CondyleContact(),
                             replace(tight, scheme=scheme), joint_line_y_m=_FDK_JOINT_LINE)
                   for scheme in ("alternation", "joint"))
     d = np.abs(alt.pose - joint.pose)
     pose = max(np.degrees(d[:, 1:3]).max() / 0.1, d[:, 3:].max() / 1e-4)
     force = float((np.abs(alt.force_total_N - joint.force_total_N)
                    / np.maximum(alt.force_total_N, 1.0)).max())
-    note = (f"both solved to {_AGREEMENT_FRACTION:g} x the FDK tolerances; margin "
-            "{:.2g} of the tolerance (aim <= 0.1)")
+    note = f"both solved to {_AGREEMENT_FRACTION:g} x the FDK tolerances"
     rows = [check("fdk joint and alternation converge", "frames not converged", 0,
                   int((~alt.converged).sum() + (~joint.converged).sum()), 0.0),
             check("fdk joint = alternation: pose", "max |pose_J - pose_A| / (0.1 deg, 0.1 mm)",
                   0.0, float(pose), 1.0, scale=1.0),
             check("fdk joint = alternation: contact force", "max |F_J - F_A| / F_A", 0.0,
                   force, 0.01, scale=1.0)]
-    return [rows[0]] + [replace(r, note=note.format(r.margin)) for r in rows[1:]]
+    return [rows[0]] + [_margin_note(r, note) for r in rows[1:]]
 
 
 def fdk_left_mirrors_right() -> CaseResult:
@@ -508,11 +504,6 @@ CASES = [moment_arm_finite_difference, rnea_static_equals_gravity,
          fdk_patella_passive_sweep, fdk_patella_left_mirrors_right,
          fdk_joint_agrees_with_alternation]
 
-def _with_margin(row: CaseResult, note: str) -> CaseResult:
-    """The row with ``note`` and its margin (a check whose error is a convergence one)."""
-    return replace(row, note=f"{note}; margin {row.margin:.2g} of the tolerance (aim <= 0.1)")
-
-
 def load_line_frontal_moment() -> list[CaseResult]:
     """The split's load line carries the frontal moment and mirrors with the knee (item 8)."""
     rng = np.random.default_rng(7)
@@ -560,7 +551,7 @@ def compliant_tendon_equilibrium() -> list[CaseResult]:
     s_c, p_c = rigid_tendon_forces(compliant, length, np.zeros(n))
     s_r, p_r = rigid_tendon_forces(rigid, length, np.zeros(n))
     return [
-        _with_margin(check("msk compliant tendon: fibre force = tendon force",
+        _margin_note(check("msk compliant tendon: fibre force = tendon force",
                            "max |f_P cos a - f_T| [F0]", 0.0, float(np.abs(fibre - tendon).max()),
                            1e-9, scale=1.0),
                      f"passive force up to {fibre.max():.3f} F0; bisection to 2^-50"),
@@ -610,11 +601,11 @@ def periodic_filter_edges() -> list[CaseResult]:
     reflected = float(np.abs(acceleration(low_pass(x, t, FilterSettings())) -
                              acceleration(exact))[ends].max())
     return [
-        _with_margin(check("msk periodic filter: steady-state response",
+        _margin_note(check("msk periodic filter: steady-state response",
                            "max |x_f - x_exact| [rad]", 0.0,
                            float(np.abs(periodic - exact).max()), 1e-9, scale=1.0),
                      "one period of extension: the filter's start transient has decayed"),
-        _with_margin(check("msk periodic filter: end accelerations",
+        _margin_note(check("msk periodic filter: end accelerations",
                            "max |a_f - a_exact| / max |a|", 0.0,
                            float(np.abs(acceleration(periodic) - acceleration(exact))[ends].max())
                            / scale, 1e-6, scale=1.0),
