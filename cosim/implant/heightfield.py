@@ -8,6 +8,8 @@ two rims, so the mesh is watertight with outward-facing triangles.
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cosim.implant.insert import LATERAL, MEDIAL, NOT_ARTICULAR, Insert, InsertTopology
+
 __all__ = ["graded_axis", "heightfield_prism"]
 
 
@@ -67,3 +69,22 @@ def heightfield_prism(x: ArrayLike, z: ArrayLike, height: ArrayLike
     faces = np.r_[top_faces, bottom_faces, side_faces]
     is_top = np.r_[np.ones(len(top_faces), bool), np.zeros(len(faces) - len(top_faces), bool)]
     return vertices, faces, is_top
+
+
+def heightfield_insert(x: ArrayLike, z: ArrayLike, height: ArrayLike, name: str) -> Insert:
+    """Closed insert over an (x, z) grid (:func:`heightfield_prism`): the top nodes are its
+    articular surface, MEDIAL where z < 0 and LATERAL elsewhere; the bottom faces at y = 0 are
+    its backside.
+
+    Parameters
+    ----------
+    x, z : (nx,), (nz,) increasing grid coordinates [m].
+    height : (nx, nz) articular surface y > 0 at the grid nodes [m].
+    name : the insert's name.
+    """
+    vertices, faces, top = heightfield_prism(x, z, height)
+    n_top = len(x) * len(z)
+    comp = np.full(len(vertices), NOT_ARTICULAR, dtype=np.int8)
+    comp[:n_top] = np.where(vertices[:n_top, 2] < 0, MEDIAL, LATERAL)
+    backside = np.all(faces >= n_top, axis=1) & np.all(vertices[faces, 1] == 0.0, axis=1)
+    return Insert(vertices, InsertTopology(faces, top, comp, backside), name=name)

@@ -35,9 +35,9 @@ from numpy.typing import ArrayLike, NDArray
 from cosim.core.frames import Side
 from cosim.implant.condyles import CondylarFemur
 from cosim.implant.design import DEFAULT_DESIGN, CompartmentDesign, ImplantDesign
-from cosim.implant.heightfield import graded_axis, heightfield_prism
+from cosim.implant.heightfield import graded_axis, heightfield_insert
 from cosim.implant.implant import Implant
-from cosim.implant.insert import LATERAL, MEDIAL, NOT_ARTICULAR, Insert, InsertTopology
+from cosim.implant.insert import Insert
 
 __all__ = ["articular_height", "build_implant", "build_insert", "circle_rise", "compartment_height",
            "dwell_points",
@@ -142,13 +142,7 @@ def build_insert(design: ImplantDesign = DEFAULT_DESIGN, element_size: float = 1
     x = graded_axis([-ap, design.dwell_ap, ap], element_size)
     z = graded_axis([-ml, -half, 0.0, half, ml], element_size)
     gx, gz = np.meshgrid(x, z, indexing="ij")
-    vertices, faces, top = heightfield_prism(x, z, articular_height(design, gx, gz))
-    n_top = gx.size
-    comp = np.full(len(vertices), NOT_ARTICULAR, dtype=np.int8)
-    comp[:n_top] = np.where(vertices[:n_top, 2] < 0, MEDIAL, LATERAL)
-    backside = np.all(faces >= n_top, axis=1) & np.all(vertices[faces, 1] == 0.0, axis=1)
-    return Insert(vertices, InsertTopology(faces, top, comp, backside),
-                  name=f"{design.name}_insert")
+    return heightfield_insert(x, z, articular_height(design, gx, gz), f"{design.name}_insert")
 
 
 def build_implant(design: ImplantDesign = DEFAULT_DESIGN, element_size: float = 1e-3,

@@ -5,8 +5,8 @@ cases)."""
 
 import numpy as np
 
-from cosim.implant.heightfield import heightfield_prism
-from cosim.implant.insert import LATERAL, MEDIAL, NOT_ARTICULAR, Insert, InsertTopology
+from cosim.implant.heightfield import heightfield_insert
+from cosim.implant.insert import Insert
 
 __all__ = ["flat_slab", "rounded_rim_bar", "spherical_cups"]
 
@@ -69,11 +69,7 @@ def spherical_cups(radius: float, half_spacing: float, offset_ap: float, thickne
     gx, gz = np.meshgrid(x, z, indexing="ij")
     zc = np.where(gz < 0, -half_spacing, half_spacing)
     y = thickness + radius - np.sqrt(radius ** 2 - (gx - offset_ap) ** 2 - (gz - zc) ** 2)
-    v, f, top = heightfield_prism(x, z, y)
-    comp = np.full(len(v), NOT_ARTICULAR, dtype=np.int8)
-    comp[:gx.size] = np.where(v[:gx.size, 2] < 0, MEDIAL, LATERAL)
-    back = np.all(f >= gx.size, axis=1) & np.all(v[f, 1] == 0.0, axis=1)
-    return Insert(v, InsertTopology(f, top, comp, back), name=name)
+    return heightfield_insert(x, z, y, name)
 
 
 def rounded_rim_bar(half_top: float = 5e-3, height: float = 8e-3, length: float = 20e-3,
