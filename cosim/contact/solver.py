@@ -600,9 +600,10 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     pose, gen = np.asarray(loading.pose, float), np.asarray(loading.generalised_force, float)
     bounds = _dish_bounds(implant.insert)
 
-    def solve(q_prescribed, guess, applied, slip, i):
+    def solve(q_prescribed, guess, applied, i):  # frame i's solve from guess
         q0 = np.array(q_prescribed, dtype=float)
         q0[free] = guess[free]
+        slip = None if slips is None else slips[i]
         sol = solve_pose(implant, q0, loading.prescribed, applied, settings, springs, slip,
                          clusters)
         if sol.converged and _off_dish(sol.pose, pose[i], bounds, free):
@@ -628,28 +629,27 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
         return q
 
     for i in range(loading.n_frames):
-        slip = None if slips is None else slips[i]
         guess = predicted(i) if guesses is None else guesses[i]
-        sol = solve(pose[i], guess, gen[i], slip, i)
+        sol = solve(pose[i], guess, gen[i], i)
         if not sol.converged and guesses is not None:  # then the cycle's own warm start
-            sol = min([sol, solve(pose[i], predicted(i), gen[i], slip, i)],
+            sol = min([sol, solve(pose[i], predicted(i), gen[i], i)],
                       key=lambda t: rank(t, i))
         if not sol.converged and sol.contact.in_contact and not _off_dish(
                 sol.pose, pose[i], bounds, free):  # a stall: once more from where it stopped
-            sol = min([sol, solve(pose[i], sol.pose, gen[i], slip, i)], key=lambda t: rank(t, i))
+            sol = min([sol, solve(pose[i], sol.pose, gen[i], i)], key=lambda t: rank(t, i))
         if not sol.converged:
             tries = [sol]
             if last is not None:
                 sub, q_from, g_from = out[last], pose[last], gen[last]
             else:  # no converged frame yet: ramp the load up from a tenth of it
-                sub = solve(pose[i], guess, 0.1 * gen[i], slip, i)
+                sub = solve(pose[i], guess, 0.1 * gen[i], i)
                 q_from, g_from = pose[i], 0.1 * gen[i]
             for a in np.linspace(0, 1, n_substeps + 1)[1:]:
                 sub = solve((1 - a) * q_from + a * pose[i], sub.pose,
-                            (1 - a) * g_from + a * gen[i], slip, i)
+                            (1 - a) * g_from + a * gen[i], i)
             tries.append(sub)
             if not sub.converged:
-                tries.append(solve(pose[i], pose[i], gen[i], slip, i))
+                tries.append(solve(pose[i], pose[i], gen[i], i))
             sol = min(tries, key=lambda t: rank(t, i))
         if sol.converged:
             last = i
