@@ -189,3 +189,28 @@ def test_dm_study_runs_with_opensim_outputs(data_dir, tmp_path):
                                                                     rel=1e-8, abs=1e-6)
             assert stored.force_total_N.max() > 1.5 * 69.98 * 9.81
 
+
+
+def test_c3d_plate_outlines_hold_their_centres_of_pressure(shared_file):
+    """The plate outlines ``plates_from_c3d`` returns are the file's FORCE_PLATFORM:CORNERS (as
+    ``read_c3d`` reads them) turned to the ground frame, and each loaded plate's centre of
+    pressure (ezc3d's, from the analog channels) lies inside its own outline in that frame (JW
+    og3, z-up lab turned to the walking direction)."""
+    pytest.importorskip("ezc3d", reason="needs the c3d extra: pip install -e '.[c3d]'")
+    from cosim.msk.trials.foot_contact import plate_of_points
+    from cosim.msk.trials.plates import FootTracks, plates_from_c3d
+    from cosim.msk.trials.readers.c3d import read_c3d
+    from cosim.msk.trials.readers.markers import LAB_FRAMES, heading_rotation, read_markers
+
+    path = shared_file("kneeloads/JW/gait/jw_ngait_og3.c3d")
+    ground_r_lab = heading_rotation(read_markers(path, "z_up")) @ LAB_FRAMES["z_up"]
+    feet = FootTracks("none", np.array([0.0, 10.0]), {s: np.zeros((2, 1, 3)) for s in "rl"})
+    table, _, corners = plates_from_c3d(path, ground_r_lab, feet)
+    np.testing.assert_allclose(corners, read_c3d(path).plate_corners_m @ ground_r_lab.T,
+                               rtol=0, atol=1e-12)
+    assert corners.shape == (3, 4, 3)
+    for k in range(3):
+        fy = table.columns[f"plate{k + 1}_vy"]
+        loaded = fy >= 0.2 * fy.max()
+        cop = np.stack([table.columns[f"plate{k + 1}_p{a}"][loaded] for a in "xyz"], axis=1)
+        assert plate_of_points(corners, cop) == k

@@ -48,7 +48,6 @@ from cosim.msk.trials.plates import (
     plates_from_c3d,
     step_body_mass_kg,
 )
-from cosim.msk.trials.readers.c3d import read_c3d
 from cosim.msk.trials.readers.external_loads import read_external_loads
 from cosim.msk.trials.readers.markers import (
     LAB_FRAMES,
@@ -205,11 +204,12 @@ def ik_coordinate_table(result: IkResult, coordinate_map: dict[str, str]) -> Mot
 
 
 def _plates(files: MarkerTrialFiles, model: IkModel, result: IkResult, ground_R_lab,
-            side: Side, threshold_N: float):
-    """(force table, ExternalLoads, foot tracks, C3D with the plates or None) of the trial,
-    each foot plate checked under its foot."""
+            threshold_N: float):
+    """(force table, ExternalLoads, foot tracks, plate corners) of the trial, each foot plate
+    checked under its foot; the corners (plates, 4, 3) [m], ground frame, of C3D plates (None
+    for a ground-reaction table, which has no plate geometry)."""
     tracks = foot_marker_tracks(model, result)
-    c3d = None
+    corners = None
     if files.grf is not None:
         if files.walk_along_x:
             raise InputError("walk_along_x turns the markers only: not usable with a "
@@ -219,10 +219,10 @@ def _plates(files: MarkerTrialFiles, model: IkModel, result: IkResult, ground_R_
                              "(external_loads)", str(files.grf))
         table, xml = read_mot(files.grf), read_external_loads(files.external_loads)
     else:
-        c3d = files.plates_c3d or files.markers
-        table, xml = plates_from_c3d(c3d, ground_R_lab, tracks, threshold_N)
+        table, xml, corners = plates_from_c3d(files.plates_c3d or files.markers, ground_R_lab,
+                                              tracks, threshold_N)
     check_plates_under_feet(table, xml, tracks, threshold_N)
-    return table, xml, tracks, c3d
+    return table, xml, tracks, corners
 
 
 def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: float | None,
@@ -237,7 +237,7 @@ def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: floa
     (:mod:`cosim.msk.trials.foot_contact`)."""
     model, result, ground_R_lab = marker_trial_ik(files, model)
     ik = ik_coordinate_table(result, files.coordinate_map)
-    table, xml, tracks, c3d = _plates(files, model, result, ground_R_lab, side, threshold_N)
+    table, xml, tracks, corners = _plates(files, model, result, ground_R_lab, threshold_N)
     if body_mass_kg is None:
         body_mass_kg, step = step_body_mass_kg(table, xml, threshold_N)
         log.info("%s: body mass %.1f kg from the vertical ground reaction over the step "
@@ -250,12 +250,11 @@ def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: floa
              f"{int(result.converged.sum())}/{len(rms)} frames converged; body mass "
              f"{body_mass_kg:.1f} kg")
     pre = replace(pre, notes=pre.notes + notes)
-    if other_foot is not None and c3d is not None:
-        corners = read_c3d(c3d).plate_corners_m @ np.asarray(ground_R_lab, float).T
+    if other_foot is not None and corners is not None:
         other = "l" if side is Side.RIGHT else "r"
         pre = replace(pre, other_foot=_flag_other_foot(
             pre, corners, tracks.time_s, tracks.positions[other], tracks.names[other],
-            other_foot, threshold_N, str(c3d)))
+            other_foot, threshold_N, table.source))
     return pre, result
 
 

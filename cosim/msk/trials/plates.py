@@ -95,10 +95,10 @@ def _loaded(table: MotionTable, spec: ExternalForceSpec, threshold_N: float, ste
 
 
 def plates_from_c3d(path, lab_frame, tracks: FootTracks, threshold_N: float = 20.0
-                    ) -> tuple[MotionTable, ExternalLoads]:
-    """The force plates of a C3D file as a ground-frame force table and their assignment to
-    the feet (module docstring). ``lab_frame``: a key of ``LAB_FRAMES`` or a (3, 3)
-    ``ground_R_lab``."""
+                    ) -> tuple[MotionTable, ExternalLoads, NDArray[np.float64]]:
+    """The force plates of a C3D file as a ground-frame force table, their assignment to
+    the feet (module docstring) and their outlines: (plates, 4, 3) corners, ground frame [m].
+    ``lab_frame``: a key of ``LAB_FRAMES`` or a (3, 3) ``ground_R_lab``."""
     import ezc3d
 
     p = existing_file(path, (".c3d",))
@@ -113,7 +113,7 @@ def plates_from_c3d(path, lab_frame, tracks: FootTracks, threshold_N: float = 20
         raise InputError("no force plates in the C3D file", src)
     rate = float(c["parameters"]["ANALOG"]["RATE"]["value"][0])
     units = {"N": 1.0, "Nmm": 1e-3, "Nm": 1.0, "mm": 1e-3, "m": 1.0}
-    cols, specs = {}, []
+    cols, specs, corners = {}, [], []
     n = None
     for k, plate in enumerate(plates, start=1):
         try:
@@ -124,7 +124,9 @@ def plates_from_c3d(path, lab_frame, tracks: FootTracks, threshold_N: float = 20
         force = (r @ (np.asarray(plate["force"]) * fs)).T
         point = (r @ (np.asarray(plate["center_of_pressure"]) * ps)).T
         torque = (r @ (np.asarray(plate["Tz"]) * ms)).T
-        centre = r @ (np.asarray(plate["corners"], dtype=float).mean(axis=1) * ps)
+        lab_corners = np.asarray(plate["corners"], dtype=float)  # (3, 4) in the file's unit
+        centre = r @ (lab_corners.mean(axis=1) * ps)
+        corners.append(lab_corners.T * ps)
         bad = ~np.all(np.isfinite(point), axis=1) | (force[:, 1] < threshold_N)
         point[bad] = centre
         torque[~np.isfinite(torque)] = 0.0
@@ -145,7 +147,7 @@ def plates_from_c3d(path, lab_frame, tracks: FootTracks, threshold_N: float = 20
         specs.append(ExternalForceSpec(spec.name, body, "ground", "ground",
                                        spec.force_identifier, spec.point_identifier,
                                        spec.torque_identifier))
-    return table, ExternalLoads(src, tuple(specs), p.name, None)
+    return table, ExternalLoads(src, tuple(specs), p.name, None), np.stack(corners) @ r.T
 
 
 def check_plates_under_feet(table: MotionTable, loads: ExternalLoads, tracks: FootTracks,
