@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from cosim.core.frames import Side
-from cosim.msk.trials.trial import GaitTrial, side_suffix
+from cosim.msk.trials.trial import GaitTrial, other_side, side_suffix
 
 __all__ = ["GenericGaitSettings", "generic_gait"]
 
@@ -127,7 +127,7 @@ def generic_gait(body_mass_kg: float = 75.0, n_frames: int = 101, side: Side = S
     st = settings
     p = np.linspace(0.0, 100.0, n_frames)
     t = p / 100.0 * st.cycle_s
-    ins, opp = side_suffix(side), side_suffix(Side.LEFT if side is Side.RIGHT else Side.RIGHT)
+    ins, opp = side_suffix(side), side_suffix(other_side(side))
     # mirror sign of frontal / transverse quantities: z points to the right
     m = 1.0 if side is Side.RIGHT else -1.0
     coords: dict[str, NDArray[np.float64]] = {}

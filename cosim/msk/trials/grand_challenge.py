@@ -66,7 +66,13 @@ from cosim.msk.trials.foot_contact import (
 )
 from cosim.msk.trials.readers.external_loads import applied_wrench, read_external_loads
 from cosim.msk.trials.readers.storage import MotionTable, coordinates_in_si, read_mot
-from cosim.msk.trials.trial import COORDINATE_NAMES, ForeignContact, GaitTrial, side_suffix
+from cosim.msk.trials.trial import (
+    COORDINATE_NAMES,
+    ForeignContact,
+    GaitTrial,
+    other_side,
+    side_suffix,
+)
 
 __all__ = [
     "GRAND_CHALLENGE_SUBJECTS",
@@ -545,7 +551,7 @@ def _other_foot_check(pre: _Prepared, c3d_path: Path, markers_path: Path,
         raise InputError("no FORCE_PLATFORM:CORNERS: the plates' outlines are unknown",
                          str(c3d_path))
     r, t, _ = lab_to_ground(c3d.markers, table)
-    other = "r" if side_suffix(pre.side) == "l" else "l"
+    other = side_suffix(other_side(pre.side))
     present = [n for n in names.get(other, ()) if n in table.markers]
     if not present:
         raise InputError(f"none of the other foot's markers {list(names.get(other, ()))} is "
@@ -562,7 +568,7 @@ def _flag_other_foot(pre: _Prepared, corners_m, time_s, markers_m, names, rule: 
     ``time_s``, both in the ground frame [m]; each plate applied to the instrumented foot is the
     outline holding its centres of pressure wherever it carries at least 10 % of its peak
     vertical force. Spans are logged."""
-    foot = Side.LEFT if pre.side is Side.RIGHT else Side.RIGHT
+    foot = other_side(pre.side)
     corners_m, p = np.asarray(corners_m, float), np.asarray(markers_m, float)
     ev = pre.events
     in_cycle = (time_s >= ev.heel_strike_1_s) & (time_s <= ev.heel_strike_2_s)

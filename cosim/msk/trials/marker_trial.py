@@ -59,7 +59,7 @@ from cosim.msk.trials.readers.markers import (
 )
 from cosim.msk.trials.readers.storage import MotionTable, read_mot
 from cosim.msk.trials.readers.trc import MarkerData
-from cosim.msk.trials.trial import COORDINATE_NAMES, GaitTrial
+from cosim.msk.trials.trial import COORDINATE_NAMES, GaitTrial, other_side, side_suffix
 
 __all__ = ["MarkerTrialFiles", "ik_coordinate_table", "load_marker_trial", "marker_trial_ik",
            "prepare_marker_trial"]
@@ -251,7 +251,7 @@ def prepare_marker_trial(files: MarkerTrialFiles, side: Side, body_mass_kg: floa
              f"{body_mass_kg:.1f} kg")
     pre = replace(pre, notes=pre.notes + notes)
     if other_foot is not None and corners is not None:
-        other = "l" if side is Side.RIGHT else "r"
+        other = side_suffix(other_side(side))
         pre = replace(pre, other_foot=_flag_other_foot(
             pre, corners, tracks.time_s, tracks.positions[other], tracks.names[other],
             other_foot, threshold_N, table.source))

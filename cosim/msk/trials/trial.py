@@ -22,7 +22,7 @@ from cosim.core.arrays import readonly
 from cosim.core.errors import InputError
 from cosim.core.frames import Side
 
-__all__ = ["COORDINATE_NAMES", "ForeignContact", "GaitTrial", "side_suffix"]
+__all__ = ["COORDINATE_NAMES", "ForeignContact", "GaitTrial", "other_side", "side_suffix"]
 
 _PELVIS = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz")
 _LEG = ("hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle",
@@ -37,6 +37,11 @@ COORDINATE_NAMES: tuple[str, ...] = _PELVIS + tuple(
 def side_suffix(side: Side) -> str:
     """OpenSim coordinate suffix of a leg: ``"r"`` or ``"l"``."""
     return "r" if side is Side.RIGHT else "l"
+
+
+def other_side(side: Side) -> Side:
+    """The other leg: the contralateral foot of a trial's instrumented one."""
+    return Side.LEFT if side is Side.RIGHT else Side.RIGHT
 
 
 @dataclass(frozen=True)
