@@ -86,13 +86,30 @@ def _segment_of(body: str, suffix: str) -> str | None:
     return "calcn" if body == f"toes_{suffix}" else None
 
 
-def _cosim_frames(description: ModelDescription, neutral_pose) -> dict[str, np.ndarray]:
-    """``ground_M_segment`` (4, 4) of every cosim segment at the neutral pose."""
+def _leg_at_zero_pose(osim: OsimModel, side: Side):
+    """``(suffix, mirror, zero, ground_M_body)`` of one leg of ``osim``: the side suffix, the
+    (3, 3) reflection ``z -> -z`` of a left leg (identity for a right one), every coordinate at
+    0 and each body's (4, 4) ``ground_M_body`` at that zero pose."""
+    zero = {name: 0.0 for name in osim.coordinates}
+    return ("r" if side is Side.RIGHT else "l",
+            np.diag([1.0, 1.0, 1.0 if side is Side.RIGHT else -1.0]), zero,
+            osim.body_transforms(zero))
+
+
+def _neutral_kinematics(description: ModelDescription, neutral_pose):
+    """The muscle-free cosim model of ``description`` and its Pinocchio data after the forward
+    kinematics of its neutral pose."""
     from cosim.msk.model import build_model
 
     lm = build_model(replace(description, muscles=()), neutral_pose)
     data = lm.model.createData()
     pin.forwardKinematics(lm.model, data, lm.neutral_q())
+    return lm, data
+
+
+def _cosim_frames(description: ModelDescription, neutral_pose) -> dict[str, np.ndarray]:
+    """``ground_M_segment`` (4, 4) of every cosim segment at the neutral pose."""
+    lm, data = _neutral_kinematics(description, neutral_pose)
     joint_of = {j.child: j.name for j in description.joints}
     out = {}
     for seg in SEGMENT_NAMES:
@@ -150,10 +167,7 @@ def osim_muscles(osim: OsimModel, side: Side, description: ModelDescription,
     description : the cosim description (already scaled to the subject) they will join.
     neutral_pose : (6,) the implant's neutral tibiofemoral pose [rad, m].
     """
-    suffix = "r" if side is Side.RIGHT else "l"
-    mirror = np.diag([1.0, 1.0, 1.0 if side is Side.RIGHT else -1.0])
-    zero = {name: 0.0 for name in osim.coordinates}
-    ground_m_body = osim.body_transforms(zero)
+    suffix, mirror, zero, ground_m_body = _leg_at_zero_pose(osim, side)
     seg_frames = _cosim_frames(description, neutral_pose)
     values = osim._complete(zero)
 
@@ -255,15 +269,13 @@ def subject_model_settings(path, side: Side) -> dict:
 
     osim = read_osim(path)
     out = subject_settings_from_osim(osim, side)
-    suffix = "r" if side is Side.RIGHT else "l"
-    mirror = np.array([1.0, 1.0, 1.0 if side is Side.RIGHT else -1.0])
-    ground = osim.body_transforms({name: 0.0 for name in osim.coordinates})
+    suffix, mirror, _, ground = _leg_at_zero_pose(osim, side)
 
     def centre(child: str) -> np.ndarray:
         joint = next((j for j in osim.joints if j.child == child), None)
         if joint is None:
             raise InputError(f"no joint with child body {child!r}", osim.source)
-        return mirror * (ground[joint.parent] @ joint.parent_M_frame)[:3, 3]
+        return mirror @ (ground[joint.parent] @ joint.parent_M_frame)[:3, 3]
 
     hip, knee = centre(f"femur_{suffix}"), centre(f"tibia_{suffix}")
     ankle, subtalar = centre(f"talus_{suffix}"), centre(f"calcn_{suffix}")
@@ -289,6 +301,9 @@ class PatellarTrackFit:
 
 #: knee angles over which the held patellar track is fitted to the subject's [rad]
 TRACK_ANGLES_RAD = np.radians(np.arange(0.0, 90.01, 5.0))
+#: index of 60 deg in TRACK_ANGLES_RAD, where a patella that moves with the knee angle is told
+#: from one that does not
+_MOVED_AT = int(np.argmin(np.abs(TRACK_ANGLES_RAD - np.radians(60.0))))
 
 
 def _rz(a: float) -> np.ndarray:
@@ -314,35 +329,26 @@ def fit_patellar_track(osim: OsimModel, side: Side, description: ModelDescriptio
     """
     from scipy.optimize import least_squares
 
-    from cosim.msk.model import build_model
-
-    suffix = "r" if side is Side.RIGHT else "l"
+    suffix, mirror, zero, _ = _leg_at_zero_pose(osim, side)
     body, knee = f"patella_{suffix}", f"knee_angle_{suffix}"
     if body not in osim.bodies or knee not in osim.coordinates:
         return None
-    mirror = np.diag([1.0, 1.0, 1.0 if side is Side.RIGHT else -1.0])
-    zero = {n: 0.0 for n in osim.coordinates}
-    g0 = osim.body_transforms(zero)
     local = [p.location(osim._complete(zero)) for m in osim.muscles.values()
              if m.name.endswith(f"_{suffix}") for p in m.path if p.body == body]
     local = np.array(local + [np.zeros(3)])
-    lm = build_model(replace(description, muscles=()), neutral_pose)
-    data = lm.model.createData()
-    q = lm.neutral_q()
-    q[lm.patellofemoral] = 0.0
-    pin.forwardKinematics(lm.model, data, q)
-    f_frame = data.oMi[lm.joint_ids["patellofemoral"]].homogeneous  # ground_M_knee frame
+    lm, data = _neutral_kinematics(description, neutral_pose)
+    pf = lm.joint_ids["patellofemoral"]
+    # ground_M_knee frame: the patellofemoral joint's frame at zero patellar coordinates
+    f_frame = (data.oMi[lm.model.parents[pf]] * lm.model.jointPlacements[pf]).homogeneous
 
     def in_knee(ground_m_patella):
         g = (ground_m_patella[:3, :3] @ local.T).T + ground_m_patella[:3, 3]
         return (f_frame[:3, :3].T @ (mirror @ g.T - f_frame[:3, 3:4])).T
 
-    x0 = in_knee(g0[body])
     targets = [in_knee(osim.body_transforms({**zero, knee: float(th)})[body])
                for th in TRACK_ANGLES_RAD]
-    moved = np.abs(in_knee(osim.body_transforms({**zero, knee: np.radians(60.0)})[body])
-                   - x0).max()
-    if moved < 1e-3:
+    x0 = targets[0]
+    if np.abs(targets[_MOVED_AT] - x0).max() < 1e-3:
         return None
     z0 = float(description.patella_inferior_pole_m[2])
 
