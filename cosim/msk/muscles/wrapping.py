@@ -69,8 +69,8 @@ from scipy.optimize import minimize
 
 from cosim.core.vectors import cross3
 
-__all__ = ["Wrap", "circle_wrap", "cylinder_basis", "cylinder_wrap", "ellipsoid_wrap",
-           "sphere_wrap", "torus_wrap"]
+__all__ = ["Wrap", "circle_wrap", "cylinder_basis", "cylinder_wrap", "cylinder_wrap_hessian",
+           "ellipsoid_wrap", "sphere_wrap", "torus_wrap"]
 
 
 @dataclass(frozen=True)
@@ -168,6 +168,48 @@ def cylinder_wrap(p: ArrayLike, q: ArrayLike, centre: ArrayLike, axis: ArrayLike
     t1 = c + (radius * math.cos(phi1)) * e1 + (radius * math.sin(phi1)) * e2 + z1 * a
     t2 = c + (radius * math.cos(phi2)) * e1 + (radius * math.sin(phi2)) * e2 + z2 * a
     return Wrap(True, t1, t2, math.hypot(total, zq - zp))
+
+
+def cylinder_wrap_hessian(p: ArrayLike, q: ArrayLike, centre: ArrayLike, axis: ArrayLike,
+                          radius: float, side: ArrayLike | None = None,
+                          basis: tuple[NDArray, NDArray] | None = None
+                          ) -> tuple[Wrap, NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`cylinder_wrap` and the gradient (6,) and Hessian (6, 6) of its length in the end
+    points ``x = (p, q)`` [m] (-, 1/m), the cylinder fixed; a straight segment's when inactive.
+
+    In the plane normal to the axis (lift ``E = [e1 e2]``, projections ``p', q'``) the wrapped
+    length ``S = d_1 + arc + d_2`` has ``dS/dp' = u_1 = (p' - t_1') / d_1``: moving ``p'``
+    along the tangent lengthens ``d_1``, across it turns the tangent point by ``dphi_1 = n_1 .
+    dp' / d_1`` and the arc by as much as ``d_1`` gains, so ``d2S/dp'2 = (I - u_1 u_1^T) /
+    d_1`` (the tangent line pivots about ``t_1`` like a straight segment of length ``d_1``),
+    likewise at ``q'``, and no cross term. With the axial run ``h = (q - p) . a`` and
+    ``L = sqrt(S^2 + h^2)``: ``dL = (S dS + h dh) / L`` and
+    ``d2L = (dS dS^T + S d2S + dh dh^T - dL dL^T) / L``."""
+    w = cylinder_wrap(p, q, centre, axis, radius, side, basis)
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    if not w.active:
+        v = q - p
+        u = v / w.length_m
+        g = np.r_[-u, u]
+        block = (np.eye(3) - np.outer(u, u)) / w.length_m
+        return w, g, np.block([[block, -block], [-block, block]])
+    a = np.asarray(axis, dtype=float)
+    e1, e2 = cylinder_basis(a) if basis is None else basis
+    lift = np.array([e1, e2]).T  # (3, 2)
+    g_s, h_s = np.zeros(6), np.zeros((6, 6))
+    for k, (end, tangent) in enumerate(((p, w.t1), (q, w.t2))):
+        d = lift.T @ (end - tangent)  # in the plane, from the tangent point to the end
+        d_len = float(np.sqrt(d @ d))
+        u = d / d_len
+        g_s[3 * k:3 * k + 3] = lift @ u
+        h_s[3 * k:3 * k + 3, 3 * k:3 * k + 3] = lift @ (np.eye(2) - np.outer(u, u)) @ lift.T \
+            / d_len
+    h = float((q - p) @ a)
+    s = float(np.sqrt(max(w.length_m ** 2 - h * h, 0.0)))  # d_1 + arc + d_2
+    g_h = np.r_[-a, a]
+    g = (s * g_s + h * g_h) / w.length_m
+    hess = (np.outer(g_s, g_s) + s * h_s + np.outer(g_h, g_h) - np.outer(g, g)) / w.length_m
+    return w, g, hess
 
 
 def sphere_wrap(p: ArrayLike, q: ArrayLike, centre: ArrayLike, radius: float,
