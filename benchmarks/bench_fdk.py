@@ -90,32 +90,38 @@ def counted_states(counter):
     """Within the block, ``counter[0]`` counts the FDK knee's state evaluations (its
     ``_passive_loads``: kinematics, muscle paths, ligaments and contacts at one state) and
     ``counter[1]`` its differenced Jacobians (``FdkKnee.differenced_jacobian``; an older
-    revision's ``solver._fd_jacobian``): a benchmark's look inside, which works on an older
-    revision's library too."""
+    revision's ``solver._fd_jacobian``) and ``counter[2]`` its analytic ones
+    (``FdkKnee.analytic_jacobian``, none before it existed): a benchmark's look inside,
+    which works on an older revision's library too."""
     from cosim.msk.fdk import solver
     from cosim.msk.fdk.residual import FdkKnee
 
     fd = (FdkKnee, "differenced_jacobian") if hasattr(FdkKnee, "differenced_jacobian") \
         else (solver, "_fd_jacobian")
-    with _counted(FdkKnee, "_passive_loads", counter, 0), _counted(*fd, counter, 1):
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(_counted(FdkKnee, "_passive_loads", counter, 0))
+        stack.enter_context(_counted(*fd, counter, 1))
+        if hasattr(FdkKnee, "analytic_jacobian"):
+            stack.enter_context(_counted(FdkKnee, "analytic_jacobian", counter, 2))
         yield
 
 
 def run(implant, trial, settings, free_patella=False, msk_settings=None, start_pose=None,
         start_jacobian=None):
-    """One FDK cycle: (result, wall time [s], (state evaluations, differenced Jacobians))."""
+    """One FDK cycle: (result, wall time [s], (state evaluations, differenced Jacobians,
+    analytic Jacobians))."""
     contact = InsertContact(implant, ContactSettings())
     pf = patellofemoral_contact() if free_patella else None
     t, cpu = time.perf_counter(), time.process_time()
-    counts = [0, 0]
+    counts = [0, 0, 0]
     warm = {} if start_jacobian is None else {"start_jacobian": start_jacobian}
     with counted_states(counts):
         res = fdk_trial(trial, implant, contact, settings, msk_settings, patellofemoral=pf,
                         start_pose=start_pose, **warm)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     print(f"  ({trial.name}: wall {wall:.1f} s, process CPU {cpu:.1f} s, {counts[0]} state "
-          f"evaluations, {counts[1]} differenced Jacobians; the CPU time is the steadier "
-          f"measure on a shared machine)")
+          f"evaluations, {counts[1]} differenced and {counts[2]} analytic Jacobians; the "
+          f"CPU time is the steadier measure on a shared machine)")
     return res, wall, tuple(counts)
 
 
@@ -216,7 +222,7 @@ def save(res, counts, path):
              muscle_force_N=res.muscle_force_N,
              force_medial_N=res.force_medial_N, force_lateral_N=res.force_lateral_N,
              converged=res.converged, iterations=res.iterations, cpu_s=res.timing_s["cpu"],
-             states=counts[0], differenced=counts[1])
+             states=counts[0], differenced=counts[1], analytic=counts[2])
 
 
 def baseline(rev, free, args, folder):
@@ -362,8 +368,9 @@ def main():
                       f"{int(ref['converged'].sum())}/{len(ref['converged'])} converged, "
                       f"iterations mean {ref['iterations'].mean():.1f}, "
                       f"{int(ref['states'])} state evaluations, "
-                      f"{int(ref.get('differenced', -1))} differenced Jacobians; new: "
-                      f"{states[0]}, {states[1]}; "
+                      f"{int(ref.get('differenced', -1))} differenced / "
+                      f"{int(ref.get('analytic', 0))} analytic Jacobians; new: "
+                      f"{states[0]}, {states[1]} / {states[2]}; "
                       f"new / baseline CPU {res.timing_s['cpu'] / float(ref['cpu_s']):.2f}")
                 compare(ref, res, f"new vs {args.baseline}")
             if free not in results:

@@ -45,6 +45,12 @@
    0.1 deg / 0.1 mm and their contact forces within 1 % (#15). (At the default tolerances the
    two stop at different points inside the tolerance on swing's soft internal rotation, about
    0.3 deg apart: a 0.05 N m test on a DOF of about 10 N m/rad admits that.)
+7b. The FDK residual's analytic Jacobian at held tensions (:meth:`cosim.msk.fdk.FdkKnee.
+   analytic_jacobian`, :mod:`cosim.msk.fdk.stiffness`) equals central differences of the
+   residual at four generic-cycle states (frames 0, 4, 9, 14 of 21, off the neutral pose, the
+   recruited tensions held; the gastrocnemii wrapping at 0 and 9), held and free patella, on
+   the analytic contacts that give their Jacobians (:class:`PoseSpring`,
+   :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10).
 8. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
    recruitment with strengths, wrapping).
 8. The rigid knee's load line (:func:`cosim.msk.knee_cycle.load_line_z`): over 200 seeded joint
@@ -75,6 +81,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
 from cosim.core.frames import Side, pose_matrix
 from cosim.core.verification import CaseResult, check
@@ -106,7 +113,8 @@ from cosim.msk.muscles.hill import (
 from cosim.msk.muscles.verification import MUSCLE_CASES
 from cosim.msk.trials.generic_gait import generic_gait
 
-__all__ = ["CASES", "CondyleContact", "GrooveContact", "drifting_cycle", "patellar_tracking_bands"]
+__all__ = ["CASES", "CondyleContact", "GrooveContact", "PatellarSpring", "PoseSpring",
+           "analytic_jacobian_states", "drifting_cycle", "patellar_tracking_bands"]
 
 @dataclass(frozen=True)
 class CondyleContact:
@@ -182,6 +190,56 @@ class GrooveContact:
         f = self.stiffness_N_per_m15 * delta ** 1.5 * n
         return SimpleNamespace(force_N=f, moment_Nm=np.cross(c - m[:3, 3], f),
                                force_total_N=float(np.linalg.norm(f)))
+
+
+@dataclass(frozen=True)
+class PoseSpring:
+    """An analytic tibiofemoral contact with its Jacobian (a ``DifferentiableContact``, for
+    verification and tests of the FDK's analytic ``dr/dz``): a linear spring on the pose,
+    ``Q = -K (pose - rest)`` with ``K`` (6, 6) symmetric positive definite [N m/rad ... N/m],
+    ``dQ/dpose = -K``; the compartment forces are the superior spring force shared equally."""
+
+    stiffness: NDArray[np.float64]
+    rest: NDArray[np.float64]
+
+    def __call__(self, pose):
+        q = -np.asarray(self.stiffness) @ (np.asarray(pose, dtype=float) - self.rest)
+        total = float(max(q[4], 0.0))
+        return SimpleNamespace(generalised_force=q, force_medial_N=total / 2,
+                               force_lateral_N=total / 2, force_total_N=total)
+
+    def with_jacobian(self, pose):
+        return self(pose), -np.asarray(self.stiffness, dtype=float)
+
+
+@dataclass(frozen=True)
+class PatellarSpring:
+    """An analytic patellofemoral contact with its stiffness (for verification and tests of
+    the FDK's analytic ``dr/dz``): the patella point ``x_b`` (patella frame) pulled to the
+    femoral point ``y0`` (femoral-component frame) by ``F = -k (y - y0)``, ``y = M x_b``;
+    moment about the patella origin ``t``. With ``r = y - t`` and ``dy = theta x r + u``:
+    ``dF/dtheta = k [r]x``, ``dF/du = -k I``, ``dM/dtheta = [F]x [r]x + k [r]x [r]x``,
+    ``dM/du = -k [r]x`` (``stiffness`` = d(M, F)/d(theta, u), the convention of
+    ``cosim.contact.patella_stiffness``)."""
+
+    x_b: NDArray[np.float64]
+    y0: NDArray[np.float64]
+    k: float = 2e4
+
+    def __call__(self, femur_M_patella):
+        m = np.asarray(femur_M_patella, dtype=float)
+        r = m[:3, :3] @ self.x_b
+        f = -self.k * (r + m[:3, 3] - self.y0)
+        rx, fx = _skew(r), _skew(f)
+        stiffness = np.block([[fx @ rx + self.k * rx @ rx, -self.k * rx],
+                              [self.k * rx, -self.k * np.eye(3)]])
+        return SimpleNamespace(force_N=f, moment_Nm=np.cross(r, f),
+                               force_total_N=float(np.linalg.norm(f)), stiffness=stiffness,
+                               femur_M_patella=m)
+
+
+def _skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 _NEUTRAL = (0.0, 0.0, 0.0, 0.0, 0.03, 0.0)
@@ -498,11 +556,85 @@ def fdk_patella_left_mirrors_right() -> CaseResult:
                  err, 1e-9, scale=1.0)
 
 
+def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
+    """The FDK knee on the generic 21-frame cycle with the analytic contacts that give their
+    Jacobians (:class:`PoseSpring`, with a free patella :class:`PatellarSpring` off its rest)
+    and, per frame, ``(args, z, force)``: the frame's ``(q, v, a, ground reaction)``, a state
+    off the neutral pose (and off the held patellar track) and the recruited tensions there
+    (the gastrocnemii wrap the femoral cylinders at frames 0 and 9)."""
+    from cosim.msk.dynamics import right_leg_states
+    from cosim.msk.fdk import FdkSettings, build_knee
+    from cosim.msk.fdk.solver import _grf_function
+    from cosim.msk.knee_cycle import MskSettings, model_for_trial
+
+    trial = generic_gait(n_frames=21)
+    msk = MskSettings()
+    lm = model_for_trial(trial, np.asarray(_FDK_NEUTRAL), msk)
+    st = right_leg_states(lm, trial, None, msk.filter)
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(6, 6))
+    spring = PoseSpring(a @ a.T * 1e3 + np.diag([50.0, 50.0, 50.0, 2e5, 2e5, 2e5]),
+                        np.asarray(_FDK_NEUTRAL) + 1e-3)
+    pf = PatellarSpring(np.array([0.01, 0.02, 0.005]), np.array([0.03, -0.01, 0.02])) \
+        if free else None
+    knee = build_knee(lm, _FDK_JOINT_LINE, spring, FdkSettings(), msk, patellofemoral=pf)
+    states = []
+    for i in frames:
+        args = (st.q[i], st.v[i], st.a[i], _grf_function(lm, st.grf_force_N[i],
+                                                         st.grf_point_m[i],
+                                                         st.grf_torque_Nm[i]))
+        z = np.array(_FDK_NEUTRAL, dtype=float)
+        z[0] = st.flexion[i]
+        z += np.r_[0.0, rng.normal(scale=0.02, size=2), rng.normal(scale=1e-3, size=3)]
+        if free:
+            z = np.r_[z, knee.held_xi(z[0]) + rng.normal(scale=0.01, size=5)]
+        states.append((args, z, knee.recruit(*args, z).force_N))
+    return knee, states
+
+
+def central_jacobian(knee, args, z, force, step: float = 1e-6):
+    """``dr/dz`` (n, n) of the knee's residual over its unknowns by central differences of
+    :meth:`~cosim.msk.fdk.FdkKnee.evaluate` (step ``step`` in rad and m)."""
+    var, rows = knee.block(None)
+    cols = []
+    for j in var:
+        e = np.zeros(len(z))
+        e[j] = step
+        cols.append(knee.evaluate(*args, z + e, force).residual[rows]
+                    - knee.evaluate(*args, z - e, force).residual[rows])
+    return np.array(cols).T / (2 * step)
+
+
+def fdk_analytic_jacobian() -> list[CaseResult]:
+    """The FDK residual's analytic ``dr/dz`` at held tensions (:meth:`FdkKnee.analytic_jacobian`:
+    RNEA derivatives of the simple-joint chain with the ground reaction fixed in the world, the
+    muscles' ``F d2L/dz2`` with the gastrocnemii's cylinder wraps, the ligaments' stiffness, the
+    button's held wrench, the regularisation, the contacts' Jacobians) equals central
+    differences of the residual (step 1e-6) at four generic-cycle states, held and free
+    patella, to 1e-6 of its largest entry: the differences' own error is ~1e-10 of it
+    (truncation ~h^2, round-off ~1e-16 |r| / h)."""
+    rows = []
+    for free in (False, True):
+        knee, states = analytic_jacobian_states(free=free)
+        err = 0.0
+        for args, z, force in states:
+            knee.evaluate(*args, z, force)  # the button's stiffness is known after one
+            fd = central_jacobian(knee, args, z, force)
+            ana = knee.analytic_jacobian(*args, z, force)
+            err = max(err, float(np.abs(ana - fd).max() / np.abs(fd).max()))
+        row = check(f"fdk analytic Jacobian = differences ({'free' if free else 'held'} "
+                    "patella)", "max |J_analytic - J_central| / max |J|", 0.0, err, 1e-6,
+                    scale=1.0)
+        rows.append(replace(row, note=f"differencing error ~1e-10; margin {row.margin:.2g} of "
+                                      "the tolerance (aim <= 0.1)"))
+    return rows
+
+
 CASES = [moment_arm_finite_difference, rnea_static_equals_gravity,
          static_optimisation_equilibrium, zero_load_zero_force,
          fdk_ligament_energy_gradient, fdk_passive_flexion_sweep, fdk_left_mirrors_right,
          fdk_patella_passive_sweep, fdk_patella_left_mirrors_right,
-         fdk_joint_agrees_with_alternation]
+         fdk_joint_agrees_with_alternation, fdk_analytic_jacobian]
 
 def load_line_frontal_moment() -> list[CaseResult]:
     """The split's load line carries the frontal moment and mirrors with the knee (item 8)."""

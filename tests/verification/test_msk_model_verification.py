@@ -16,4 +16,4 @@ def test_fdk_cases_are_registered():
     names = {c.__name__ for c in CASES}
     assert {"fdk_ligament_energy_gradient", "fdk_passive_flexion_sweep", "fdk_left_mirrors_right",
             "fdk_patella_passive_sweep", "fdk_patella_left_mirrors_right",
-            "fdk_joint_agrees_with_alternation"} <= names
+            "fdk_joint_agrees_with_alternation", "fdk_analytic_jacobian"} <= names

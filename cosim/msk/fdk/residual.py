@@ -33,6 +33,7 @@ from cosim.msk.fdk.settings import (
     PatellofemoralContact,
     TibiofemoralContact,
 )
+from cosim.msk.fdk.stiffness import KneeFrames, rest_jacobian
 from cosim.msk.knee_cycle import compartment_centroids
 from cosim.msk.ligaments import PlacedLigaments, ligament_state
 from cosim.msk.model import (
@@ -47,8 +48,9 @@ from cosim.msk.model_description import ModelDescription, load_model_description
 from cosim.msk.muscles.geometry import muscle_geometry, muscle_joint_forces
 from cosim.msk.recruitment.optimisation import FrameSolution, StaticOptimisation
 
-__all__ = ["FdkKnee", "Linearisation", "LinearisedContact", "LinearisedPatellofemoral",
-           "joint_line_height", "patellar_geometry", "quadriceps_preload"]
+__all__ = ["FdkKnee", "HeldTensions", "Linearisation", "LinearisedContact",
+           "LinearisedPatellofemoral", "joint_line_height", "patellar_geometry",
+           "quadriceps_preload"]
 
 
 @dataclass(frozen=True)
@@ -231,6 +233,20 @@ class _Timer:
 
 
 
+@dataclass(frozen=True)
+class HeldTensions:
+    """``z -> knee.evaluate(*args, z, force)``: a frame's residual with the recruited tensions
+    held (:meth:`FdkKnee.held`), which :meth:`FdkKnee.fresh_jacobian` differentiates
+    analytically."""
+
+    knee: Any
+    args: tuple
+    force: Any
+
+    def __call__(self, z) -> Evaluation:
+        return self.knee.evaluate(*self.args, z, self.force)
+
+
 class FdkKnee:
     """Workspace of the FDK solve for one model, ligament set and contact model.
 
@@ -276,7 +292,8 @@ class FdkKnee:
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
         # solver events per cycle: differenced Jacobians, coupled fallbacks
-        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0}
+        self.counts = {"differenced_jacobians": 0, "analytic_jacobians": 0,
+                       "coupled_fallbacks": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         # the muscle tensions each stored Jacobian was formed with (free patella)
         self.jacobian_force: dict = {}
@@ -310,6 +327,7 @@ class FdkKnee:
         else:
             self.free = SECONDARY
             rot = ROTATIONAL
+        self.frames = KneeFrames(lm, self.patella_free)
         self.tol = np.where(rot, s.moment_tolerance_Nm, s.force_tolerance_N)
         self.cap = np.where(rot, s.max_step_rad, s.max_step_m)
         self.fd_step = np.where(rot, s.fd_step_rad, s.fd_step_m)
@@ -356,6 +374,36 @@ class FdkKnee:
                 p[var[j]] += h[j]
                 jac[:, j] = (fn(p).residual[rows] - r0[rows]) / h[j]
         return jac
+
+    def held(self, args, force) -> "HeldTensions":
+        """The residual of the frame ``args = (q_frame, v, a, grf)`` as a function of the
+        state with the recruited tensions ``force`` (m,) [N] held (None: none recruited)."""
+        return HeldTensions(self, tuple(args), force)
+
+    def analytic_jacobian(self, q_frame, v, a, grf, z, force, block=None) -> NDArray | None:
+        """dr/dz of a block at the state ``z`` with the recruited tensions ``force`` held,
+        analytic (:mod:`cosim.msk.fdk.stiffness` plus the contacts' part,
+        :meth:`contact_rows`); None where it is not covered (a tibiofemoral contact without its
+        Jacobian, or a path or contact that module lists)."""
+        if not self.differentiable:
+            return None
+        rest = rest_jacobian(self, q_frame, v, a, grf, z, force)
+        if rest is None:
+            return None
+        var, rows = self.block(block)
+        return rest[np.ix_(self.free[rows], var)] + self.contact_rows(z, var, rows)
+
+    def fresh_jacobian(self, fn, z, ev, block=None) -> NDArray[np.float64]:
+        """A new dr/dz of a block at ``z`` (``ev = fn(z)``): analytic
+        (:meth:`analytic_jacobian`, counted in ``counts["analytic_jacobians"]``) where ``fn``
+        holds the tensions of a frame (:meth:`held`) and it is covered, else differenced
+        (:meth:`differenced_jacobian`, e.g. with the recruitment inside ``fn``)."""
+        if isinstance(fn, HeldTensions) and fn.knee is self:
+            jac = self.analytic_jacobian(*fn.args, z, fn.force, block)
+            if jac is not None:
+                self.counts["analytic_jacobians"] += 1
+                return jac
+        return self.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
 
     # -- the patella ----------------------------------------------------------------------
     def held_xi(self, flexion: float) -> NDArray[np.float64]:
@@ -490,21 +538,36 @@ class FdkKnee:
             return part
         lm, data = self.lm, self._pf_data
         q = lm.neutral_q()
-        hit = self._pf_results.get(key)
-        if hit is None:  # not evaluated at this state: the contact at its kinematics
-            q_pf, dxi, dpose = tendon_patella_q(lm, z[:6], z[6:11], derivatives=True)
-            q[self.pf] = q_pf[0]
-            pin.forwardKinematics(lm.model, data, q)
-            o_m_c = data.oMi[self._hip] * self._world_M_component
-            res = self.patellofemoral((o_m_c.inverse() * data.oMi[self._pat]).homogeneous)
-            hit = (res, q_pf[0], (dxi[0], dpose[0]))
-        res, q[self.pf], (dxi, dpose) = hit
+        res, q[self.pf], (dxi, dpose) = self._pf_state(z, key)
         jac = pin.computeJointJacobian(lm.model, data, q, self._pat)[:, self._pf_v]
         rot = np.asarray(res.femur_M_patella, dtype=float)[:3, :3]
         a = np.r_[rot @ jac[3:], rot @ jac[:3]] @ np.c_[dpose, dxi]
         w = np.r_[np.asarray(res.moment_Nm, dtype=float), np.asarray(res.force_N, dtype=float)]
         return _kept(self._pf_parts, key, (-a.T @ w, -a.T @ np.asarray(res.stiffness) @ a),
                      _PF_MEMO)
+
+    def _pf_state(self, z, key):
+        """The patellofemoral result, ``q_pf`` and its maps at the state ``z`` (11,) (key: its
+        bytes): an evaluated state's, else the contact at the state's kinematics."""
+        hit = self._pf_results.get(key)
+        if hit is not None:
+            return hit
+        lm, data = self.lm, self._pf_data
+        q = lm.neutral_q()
+        q_pf, dxi, dpose = tendon_patella_q(lm, z[:6], z[6:11], derivatives=True)
+        q[self.pf] = q_pf[0]
+        pin.forwardKinematics(lm.model, data, q)
+        o_m_c = data.oMi[self._hip] * self._world_M_component
+        res = self.patellofemoral((o_m_c.inverse() * data.oMi[self._pat]).homogeneous)
+        return res, q_pf[0], (dxi[0], dpose[0])
+
+    def pf_result(self, z):
+        """The patellofemoral contact's result at the state ``z`` (11,) if it gives its
+        stiffness (else None)."""
+        if not self._pf_stiffness:
+            return None
+        z = np.ascontiguousarray(z, dtype=float)
+        return self._pf_state(z, z.tobytes())[0]
 
     def tension_part(self, z, q, force_change) -> NDArray[np.float64]:
         """(11, 11) change of ``dr/dz`` over all state coordinates when the held muscle tensions

@@ -76,8 +76,7 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
 
     def jacobian(x, r, value):
         at[0] = value[0]
-        return knee.differenced_jacobian(fn, value[0], value[1].residual, block,
-                                         value[1].pf_contact)
+        return knee.fresh_jacobian(fn, value[0], value[1], block)
 
     def secant(jac, x, value, x_new, value_new):
         at[0] = value_new[0]
@@ -138,7 +137,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
             break
         its += 1
         if jac is None:
-            jac = knee.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
+            jac = knee.fresh_jacobian(fn, z, ev, block)
             fresh = True
         h = jac * cap * cap[:, None]
         h = 0.5 * (h + h.T)
@@ -260,7 +259,7 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
         # pass starts from the last Jacobian; with a free patella it gets the quadriceps'
         # part of the tension change (the quadriceps end on the patella, so the new
         # recruitment changes dr/dz by dF d2L/dz2 there, :meth:`FdkKnee.tension_part`)
-        new_z, ev, k = solve_secondary(knee, lambda p, f=force: knee.evaluate(*args, p, f), z,
+        new_z, ev, k = solve_secondary(knee, knee.held(args, force), z,
                                        s.max_iterations - its,
                                        ev=None if force is not recruited else ev, force=force)
         its += k

@@ -1,0 +1,185 @@
+"""The FDK residual's analytic Jacobian (cosim.msk.fdk.stiffness, #15): each part against
+central differences on its own (the cylinder wrap's length, the RNEA of the simple-joint chain
+with world-fixed loads, the muscles at held tension over their wraps, the ligaments, the
+inertia and ground reaction, the button's held wrench), then the whole ``dr/dz`` at gait
+states, held and free patella, and the solver taking it where it took differences."""
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cosim.msk.fdk.stiffness import simple_joint_model, world_fixed_rnea_derivative
+from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
+from cosim.msk.verification import (
+    PatellarSpring,
+    analytic_jacobian_states,
+    central_jacobian,
+)
+
+H = 1e-6  # central-difference step [rad, m]: truncation ~h^2, round-off ~1e-16 |f| / h
+
+
+def _central(fn, x, h=H):
+    """(out..., n) central differences of fn at x."""
+    cols = []
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = h
+        cols.append((np.asarray(fn(x + e)) - np.asarray(fn(x - e))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+@pytest.mark.parametrize("wrapped", [True, False])
+def test_cylinder_wrap_hessian_is_the_differences(wrapped):
+    """The gradient and Hessian of the wrapped length in its end points (6,) equal central
+    differences of :func:`cylinder_wrap`'s length and of the gradient (errors ~1e-9 of entries
+    up to ~11 /m: tolerance 1e-7 of the largest, >100x clear); a segment that misses the
+    cylinder gets the straight segment's."""
+    c = np.array([0.01, -0.02, 0.0])
+    a = np.array([0.1, 0.2, 1.0]) / np.linalg.norm([0.1, 0.2, 1.0])
+    radius = 0.02 if wrapped else 0.002
+    side = np.array([1.0, -1.0, 0.0])
+    x = np.r_[0.06, 0.05, 0.01, -0.05, -0.06, 0.04]
+    w, g, h = cylinder_wrap_hessian(x[:3], x[3:], c, a, radius, side)
+    assert w.active is wrapped
+
+    def length(y):
+        return cylinder_wrap(y[:3], y[3:], c, a, radius, side).length_m
+
+    np.testing.assert_allclose(g, _central(length, x), rtol=0, atol=1e-8)
+    fd = _central(lambda y: cylinder_wrap_hessian(y[:3], y[3:], c, a, radius, side)[1], x)
+    np.testing.assert_allclose(h, h.T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(h, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
+
+
+def test_simple_joint_chain_rnea_and_world_fixed_derivative():
+    """The simple-joint chain has the model's RNEA (1e-12 N m); its ``dtau/dq`` over the
+    tibiofemoral coordinates, with the frame's ground reaction fixed in the world, equals
+    central differences of the model's RNEA with the reaction re-expressed in the moved
+    frames, on the tibiofemoral rows (1e-7 of the largest entry; measured ~1e-10)."""
+    knee, states = analytic_jacobian_states(frames=(4,))
+    (q_frame, v, a, grf), z, _ = states[0]
+    lm = knee.lm
+    model, data = lm.model, lm.model.createData()
+    simple, ids = simple_joint_model(model)
+    sdata = simple.createData()
+    q, _ = knee._state(q_frame, z)
+    np.testing.assert_allclose(pin.rnea(simple, sdata, q, v, a), pin.rnea(model, data, q, v, a),
+                               rtol=0, atol=1e-12)
+
+    def tau(qq):
+        pin.forwardKinematics(model, data, qq)
+        return pin.rnea(model, data, qq, v, a, [pin.Force(w[:3], w[3:]) for w in grf(data)])
+
+    pin.forwardKinematics(model, data, q)
+    ext = np.zeros((simple.njoints, 6))
+    ext[ids] = grf(data)
+    assert np.abs(ext).max() > 100.0  # a stance frame: the reaction loads the foot
+    cols = lm.tibiofemoral
+    _, dtau = world_fixed_rnea_derivative(simple, sdata, q, v, a, ext, cols)
+    fd = np.zeros((lm.nq, len(cols)))
+    for j, k in enumerate(cols):
+        e = np.zeros(lm.nq)
+        e[k] = H
+        fd[:, j] = (tau(q + e) - tau(q - e)) / (2 * H)
+    np.testing.assert_allclose(dtau[cols], fd[cols], rtol=0, atol=1e-7 * np.abs(fd[cols]).max())
+
+
+def _part(knee, states, change, free=False):
+    """Largest error of the analytic Jacobian's share of one part, relative to the part's
+    largest entry, over the states: ``change(args, z, force)`` gives the two (args, force)
+    whose residuals differ by the part."""
+    worst = 0.0
+    for args, z, force in states:
+        (a1, f1), (a0, f0) = change(args, z, force)
+        knee.evaluate(*a1, z, f1)
+        ana = knee.analytic_jacobian(*a1, z, f1) - knee.analytic_jacobian(*a0, z, f0)
+        fd = central_jacobian(knee, a1, z, f1) - central_jacobian(knee, a0, z, f0)
+        assert np.abs(fd).max() > 1.0
+        worst = max(worst, float(np.abs(ana - fd).max() / np.abs(fd).max()))
+    return worst
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_muscles_at_held_tension_over_their_wraps(free):
+    """The muscles' share, ``sum F d2L/dz2`` (the residual is linear in the held tensions: the
+    difference of two tensions' residuals), with every muscle at 20 % of its strength, at the
+    frames where the gastrocnemii wrap the femoral cylinders (0, 9) and where they do not (4):
+    1e-6 of the share's largest entry (measured ~1e-9)."""
+    knee, states = analytic_jacobian_states(frames=(0, 4, 9), free=free)
+    f = 0.2 * knee.lm.max_force_N
+    assert _part(knee, states, lambda args, z, force: ((args, f), (args, None))) < 1e-6
+
+
+def test_ligament_stiffness():
+    """The ligaments' share, ``sum F d2l/dz2 + dF/dl dl/dz dl/dz^T`` (the residual less that of
+    bundles of zero stiffness): 1e-6 of its largest entry (measured ~1e-10)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14))
+    stiff = knee.ligaments
+    slack = replace(stiff, ligaments=stiff.ligaments.scaled_stiffness(0.0))
+    worst = 0.0
+    for args, z, force in states:
+        jac, fd = [], []
+        for placed in (stiff, slack):
+            knee.ligaments = placed
+            knee.evaluate(*args, z, force)
+            jac.append(knee.analytic_jacobian(*args, z, force))
+            fd.append(central_jacobian(knee, args, z, force))
+        knee.ligaments = stiff
+        share = fd[0] - fd[1]
+        assert np.abs(share).max() > 100.0
+        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
+    assert worst < 1e-6
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_inertia_and_ground_reaction(free):
+    """The share of the prescribed motion's inertia and the ground reaction (the residual
+    with the frame's ``v, a`` and reaction less the one at rest without it; gravity stays in
+    both): 1e-6 of its largest entry at a stance and a swing frame (measured ~1e-9)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
+    none = np.zeros((knee.lm.model.njoints, 6))
+
+    def change(args, z, force):
+        q, v, a, _ = args
+        return (args, force), ((q, 0 * v, 0 * a, lambda data: none), force)
+
+    assert _part(knee, states, change) < 1e-6
+
+
+def test_button_wrench_held_while_the_patella_moves():
+    """With a free patella the button's share of ``dr/dz``, ``-A^T K A - (dA/dz)^T w`` (the
+    residual with the spring less that with a spring of no stiffness): 1e-6 of its largest
+    entry (measured ~1e-10); the spring is far from rest, so ``w`` is not small."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=True)
+    spring = knee.patellofemoral
+    worst = 0.0
+    for args, z, force in states:
+        jac, fd = [], []
+        for pf in (spring, PatellarSpring(spring.x_b, spring.y0, k=0.0)):
+            knee.patellofemoral = pf
+            knee._pf_results.clear()
+            knee._pf_parts.clear()
+            knee.evaluate(*args, z, force)
+            jac.append(knee.analytic_jacobian(*args, z, force))
+            fd.append(central_jacobian(knee, args, z, force))
+        knee.patellofemoral = spring
+        share = fd[0] - fd[1]
+        assert np.abs(share).max() > 10.0
+        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
+    assert worst < 1e-6
+
+
+def test_solver_takes_the_analytic_jacobian():
+    """A frame solved cold takes the analytic Jacobian where it differenced one: no
+    differenced Jacobian, at least one analytic, the frame converged."""
+    from cosim.msk.fdk.solver import solve_frame
+
+    knee, states = analytic_jacobian_states(frames=(4,))
+    args, z, _ = states[0]
+    fr = solve_frame(knee, *args, z)
+    assert fr.converged
+    assert knee.counts["differenced_jacobians"] == 0
+    assert knee.counts["analytic_jacobians"] >= 1
