@@ -393,17 +393,17 @@ class FdkKnee:
         var, rows = self.block(block)
         return rest[np.ix_(self.free[rows], var)] + self.contact_rows(z, var, rows)
 
-    def fresh_jacobian(self, fn, z, ev, block=None) -> NDArray[np.float64]:
-        """A new dr/dz of a block at ``z`` (``ev = fn(z)``): analytic
-        (:meth:`analytic_jacobian`, counted in ``counts["analytic_jacobians"]``) where ``fn``
-        holds the tensions of a frame (:meth:`held`) and it is covered, else differenced
-        (:meth:`differenced_jacobian`, e.g. with the recruitment inside ``fn``)."""
+    def fresh_jacobian(self, fn, z, r0, block=None, pf_base=None) -> NDArray[np.float64]:
+        """A new dr/dz of a block at ``z`` (arguments as :meth:`differenced_jacobian`'s):
+        analytic (:meth:`analytic_jacobian`, counted in ``counts["analytic_jacobians"]``)
+        where ``fn`` holds the tensions of a frame (:meth:`held`) and it is covered, else
+        differenced (e.g. with the recruitment inside ``fn``)."""
         if isinstance(fn, HeldTensions) and fn.knee is self:
             jac = self.analytic_jacobian(*fn.args, z, fn.force, block)
             if jac is not None:
                 self.counts["analytic_jacobians"] += 1
                 return jac
-        return self.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
+        return self.differenced_jacobian(fn, z, r0, block, pf_base)
 
     # -- the patella ----------------------------------------------------------------------
     def held_xi(self, flexion: float) -> NDArray[np.float64]:

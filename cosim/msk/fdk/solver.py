@@ -6,11 +6,12 @@ Jacobian): recruitment at the current knee state, then the secondary solve with 
 held: Newton globalised by the potential energy whose gradient the residual is
 (:func:`_energy_newton`), with secant Jacobians (the contacts' stiffness exact, the rest by
 Broyden's update, and with a free patella the quadriceps' part of a tension change
-analytic; differenced only when a step finds no energy descent or none is stored), and the
-scaled Levenberg-Marquardt of :mod:`cosim.core.least_squares` from where it stops if it has
-not converged; repeated until the residual with the *new* recruitment at the new state meets
-the tolerance; if the alternation does not settle, LM on ``r(z, F_SO(z))`` with the
-recruitment inside every residual (differenced Jacobian); a frame that still fails is
+analytic; formed afresh, analytically (:mod:`cosim.msk.fdk.stiffness`), only when a step finds
+no energy descent or none is stored), and the scaled Levenberg-Marquardt of
+:mod:`cosim.core.least_squares` from where it stops if it has not converged; repeated until the
+residual with the *new* recruitment at the new state meets the tolerance; if the alternation
+does not settle, LM on ``r(z, F_SO(z))`` with the recruitment inside every residual
+(differenced Jacobian); a frame that still fails is
 re-approached in four flexion increments from the previous frame.
 """
 
@@ -63,8 +64,8 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
     frame (:meth:`FdkKnee.inherited_jacobian`). With a differentiable contact (and
     ``quasi_newton``) the Jacobian after an accepted step is the secant one
     (:meth:`FdkKnee.secant_jacobian`: the contact's part exact, the rest by Broyden's update),
-    differenced again only when a step with it fails. ``ev``: ``fn(z)`` where the caller has
-    it. Returns (z, evaluation, iterations)."""
+    formed afresh (:meth:`FdkKnee.fresh_jacobian`) only when a step with it fails. ``ev``:
+    ``fn(z)`` where the caller has it. Returns (z, evaluation, iterations)."""
     var, rows = knee.block(block)
     at = [None]  # the state of the last Jacobian
 
@@ -76,7 +77,8 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
 
     def jacobian(x, r, value):
         at[0] = value[0]
-        return knee.fresh_jacobian(fn, value[0], value[1], block)
+        return knee.fresh_jacobian(fn, value[0], value[1].residual, block,
+                                   value[1].pf_contact)
 
     def secant(jac, x, value, x_new, value_new):
         at[0] = value_new[0]
@@ -118,9 +120,9 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
     directions of both sides raise ``|r|``); the energy has none. The Jacobian: the stored one
     of the previous pass or frame to start, then, with a differentiable contact and
     ``FdkSettings.secant_jacobian``, the secant one (:meth:`FdkKnee.secant_jacobian`);
-    differenced afresh (:meth:`FdkKnee.differenced_jacobian`) when a step with an inherited or
-    updated one finds no energy descent. The inherited one gets the quadriceps' part of the
-    change of the held tensions ``force`` since it was formed
+    formed afresh (:meth:`FdkKnee.fresh_jacobian`: analytic where covered, else differenced)
+    when a step with an inherited or updated one finds no energy descent. The inherited one
+    gets the quadriceps' part of the change of the held tensions ``force`` since it was formed
     (:meth:`FdkKnee.inherited_jacobian`). ``ev``: ``fn(z)`` where the caller has it. Returns
     (z, evaluation, iterations, converged).
     """
@@ -137,7 +139,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
             break
         its += 1
         if jac is None:
-            jac = knee.fresh_jacobian(fn, z, ev, block)
+            jac = knee.fresh_jacobian(fn, z, ev.residual, block, ev.pf_contact)
             fresh = True
         h = jac * cap * cap[:, None]
         h = 0.5 * (h + h.T)
@@ -165,7 +167,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
         if accepted is None:
             if fresh:  # no energy descent along the exact Newton direction: stalled
                 break
-            jac = None  # an inherited or updated Jacobian: difference it afresh
+            jac = None  # an inherited or updated Jacobian: form it afresh
             continue
         if quasi:
             jac, fresh = knee.secant_jacobian(jac, (z, ev), accepted, var, rows), False
