@@ -142,20 +142,26 @@ def test_the_study_source_starts_each_epoch_from_the_previous_poses(caplog):
 
 @pytest.mark.parametrize("scheme", ["alternation", "joint"])
 def test_a_carried_jacobian_leaves_no_finite_difference(scheme):
-    """#15 item 2: a cycle solved cold forms one differenced Jacobian (its first frame's); the
-    same frames on the scarred insert (the next epoch's solve) started from its poses and its
-    carried Newton matrix (``start_jacobian``: no contact part, the new insert's is added at
-    the state) form none, and converge to the same tolerance."""
+    """#15 item 2: a cycle solved cold forms one Jacobian afresh (its first frame's; the
+    alternation's analytic, none differenced); the same frames on the scarred insert (the next
+    epoch's solve) started from its poses and its carried Newton matrix (``start_jacobian``:
+    no contact part, the new insert's is added at the state) form none, and converge to the
+    same tolerance."""
     implant = build_implant(DESIGNS["cr_conforming"], element_size=3e-3)
     trial = generic_gait(n_frames=21)
     settings = FdkSettings(scheme=scheme)
     frames = [2, 3, 4, 5]
     cold = fdk_trial(trial, implant, InsertContact(implant, ContactSettings()), settings,
                      frames=frames)
-    assert cold.converged.all() and cold.solver_counts["differenced_jacobians"] == 1
+    counts = cold.solver_counts
+    assert cold.converged.all()
+    assert counts["differenced_jacobians"] + counts["analytic_jacobians"] == 1
+    if scheme == "alternation":
+        assert counts["differenced_jacobians"] == 0
     worn = _scarred(implant)
     warm = fdk_trial(trial, worn, InsertContact(worn, ContactSettings()), settings,
                      frames=frames, start_pose=cold.pose, start_jacobian=cold.carried_jacobian)
     assert warm.converged.all()
     assert np.all(np.abs(warm.residual) <= settings.tolerance)
     assert warm.solver_counts["differenced_jacobians"] == 0
+    assert warm.solver_counts["analytic_jacobians"] == 0
