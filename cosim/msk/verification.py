@@ -50,7 +50,9 @@
    residual at four generic-cycle states (frames 0, 4, 9, 14 of 21, off the neutral pose, the
    recruited tensions held; the gastrocnemii wrapping at 0 and 9), held and free patella, on
    the analytic contacts that give their Jacobians (:class:`PoseSpring`,
-   :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10).
+   :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10); so do the
+   z-derivatives of the actuated DOFs' recruitment problem (:meth:`FdkKnee.actuated_jacobians`:
+   ``tau`` and the moment arms of :meth:`FdkKnee.linearise`) at the swing state.
 8. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
    recruitment with strengths, wrapping).
 8. The rigid knee's load line (:func:`cosim.msk.knee_cycle.load_line_z`): over 200 seeded joint
@@ -612,7 +614,9 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
     button's held wrench, the regularisation, the contacts' Jacobians) equals central
     differences of the residual (step 1e-6) at four generic-cycle states, held and free
     patella, to 1e-6 of its largest entry: the differences' own error is ~1e-10 of it
-    (truncation ~h^2, round-off ~1e-16 |r| / h)."""
+    (truncation ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
+    (:meth:`FdkKnee.actuated_jacobians`) equal central differences of
+    :meth:`FdkKnee.linearise`'s ``tau`` and moment arms at the swing state, to 1e-6."""
     rows = []
     for free in (False, True):
         knee, states = analytic_jacobian_states(free=free)
@@ -626,6 +630,19 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                     "patella)", "max |J_analytic - J_central| / max |J|", 0.0, err, 1e-6,
                     scale=1.0)
         rows.append(replace(row, note=f"differencing error ~1e-10; margin {row.margin:.2g} of "
+                                      "the tolerance (aim <= 0.1)"))
+        args, z, _ = states[-1]  # the actuated rows' derivatives at the swing state
+        d_tau, d_arms = knee.actuated_jacobians(*args, z)
+        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
+               for e in 1e-6 * np.eye(len(z))]
+        fd_tau = np.stack([(p.tau - m.tau) / 2e-6 for p, m in lin], axis=-1)
+        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / 2e-6 for p, m in lin], axis=-1)
+        err = max(float(np.abs(d_tau - fd_tau).max() / np.abs(fd_tau).max()),
+                  float(np.abs(d_arms - fd_arms).max() / np.abs(fd_arms).max()))
+        row = check(f"fdk actuated rows' d/dz = differences ({'free' if free else 'held'} "
+                    "patella)", "max |d(tau, R)/dz - central| / max", 0.0, err, 1e-6,
+                    scale=1.0)
+        rows.append(replace(row, note=f"differencing error ~1e-9; margin {row.margin:.2g} of "
                                       "the tolerance (aim <= 0.1)"))
     return rows
 

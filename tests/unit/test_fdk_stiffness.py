@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cosim.msk.fdk.stiffness import simple_joint_model, world_fixed_rnea_derivative
+from cosim.msk.fdk.stiffness import SimpleChain, actuated_jacobians
 from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
 from cosim.msk.verification import (
     PatellarSpring,
@@ -54,37 +54,56 @@ def test_cylinder_wrap_hessian_is_the_differences(wrapped):
     np.testing.assert_allclose(h, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
 
 
-def test_simple_joint_chain_rnea_and_world_fixed_derivative():
-    """The simple-joint chain has the model's RNEA (1e-12 N m); its ``dtau/dq`` over the
-    tibiofemoral coordinates, with the frame's ground reaction fixed in the world, equals
-    central differences of the model's RNEA with the reaction re-expressed in the moved
-    frames, on the tibiofemoral rows (1e-7 of the largest entry; measured ~1e-10)."""
-    knee, states = analytic_jacobian_states(frames=(4,))
+def test_simple_chain_rnea_and_world_fixed_derivative():
+    """The simple-joint, depth-first chain has the model's RNEA (1e-12 N m); its ``dtau/dq``
+    over the tibiofemoral and patellofemoral coordinates, with the frame's ground reaction
+    fixed in the world, equals central differences of the model's RNEA with the reaction
+    re-expressed in the moved frames on every row (1e-7 of the largest entry; measured
+    ~1e-10): the ankle's rows and the tibiofemoral x patellofemoral entries (zero) included."""
+    knee, states = analytic_jacobian_states(frames=(4,), free=True)
     (q_frame, v, a, grf), z, _ = states[0]
     lm = knee.lm
     model, data = lm.model, lm.model.createData()
-    simple, ids = simple_joint_model(model)
-    sdata = simple.createData()
+    chain = SimpleChain(model)
     q, _ = knee._state(q_frame, z)
-    np.testing.assert_allclose(pin.rnea(simple, sdata, q, v, a), pin.rnea(model, data, q, v, a),
-                               rtol=0, atol=1e-12)
+    pin.forwardKinematics(model, data, q)
+    loads = grf(data)
+    assert np.abs(loads).max() > 100.0  # a stance frame: the reaction loads the foot
 
     def tau(qq):
         pin.forwardKinematics(model, data, qq)
         return pin.rnea(model, data, qq, v, a, [pin.Force(w[:3], w[3:]) for w in grf(data)])
 
-    pin.forwardKinematics(model, data, q)
-    ext = np.zeros((simple.njoints, 6))
-    ext[ids] = grf(data)
-    assert np.abs(ext).max() > 100.0  # a stance frame: the reaction loads the foot
-    cols = lm.tibiofemoral
-    _, dtau = world_fixed_rnea_derivative(simple, sdata, q, v, a, ext, cols)
+    cols = np.r_[lm.tibiofemoral, lm.patellofemoral]
+    tau0, dtau = chain.rnea_derivative(q, v, a, loads, cols)
+    np.testing.assert_allclose(tau0, tau(q), rtol=0, atol=1e-12 * np.abs(tau0).max())
     fd = np.zeros((lm.nq, len(cols)))
     for j, k in enumerate(cols):
         e = np.zeros(lm.nq)
         e[k] = H
         fd[:, j] = (tau(q + e) - tau(q - e)) / (2 * H)
-    np.testing.assert_allclose(dtau[cols], fd[cols], rtol=0, atol=1e-7 * np.abs(fd[cols]).max())
+    np.testing.assert_allclose(dtau, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
+    np.testing.assert_array_equal(dtau[np.ix_(lm.tibiofemoral, range(6, 12))], 0.0)
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_actuated_rows_derivatives(free):
+    """``actuated_jacobians``: the z-derivatives of the recruitment problem's ``tau`` (k,) and
+    moment arms (k, m) (:meth:`FdkKnee.linearise`), the mixed Hessians of the paths in the
+    actuated coordinates and ``z``, equal central differences over all state coordinates at a
+    stance and a swing state (the gastrocnemii wrapping at 0), to 1e-6 of their largest
+    entries (measured ~5e-10 and ~2e-10)."""
+    knee, states = analytic_jacobian_states(frames=(0, 14), free=free)
+    for args, z, force in states:
+        knee.evaluate(*args, z, force)
+        d_tau, d_arms = actuated_jacobians(knee, *args, z)
+        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
+               for e in H * np.eye(len(z))]
+        fd_tau = np.stack([(p.tau - m.tau) / (2 * H) for p, m in lin], axis=-1)
+        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / (2 * H) for p, m in lin], axis=-1)
+        assert np.abs(fd_arms).max() > 0.5
+        np.testing.assert_allclose(d_tau, fd_tau, rtol=0, atol=1e-6 * np.abs(fd_tau).max())
+        np.testing.assert_allclose(d_arms, fd_arms, rtol=0, atol=1e-6 * np.abs(fd_arms).max())
 
 
 def _part(knee, states, change, free=False):

@@ -29,10 +29,10 @@ from cosim.core.frames import (
     tibial_point_derivatives,
 )
 
-__all__ = ["euler_zxy_derivatives", "patella_point_hessian", "segment_length_hessian",
-           "tibial_point_hessian"]
+__all__ = ["euler_zxy_derivatives", "patella_point_hessian", "pose_rotation",
+           "segment_length_hessian", "tibial_point_hessian"]
 
-def _pose_rotation(pose, knee_m_insert0) -> tuple[NDArray, NDArray]:
+def pose_rotation(pose, knee_m_insert0) -> tuple[NDArray, NDArray]:
     """``K R_tf^T`` (3, 3) and its derivatives in the pose angles (3 angles, 3, 3)
     (:func:`cosim.core.frames.pose_rotation_derivatives`)."""
     k = np.asarray(knee_m_insert0, dtype=float)[:3, :3]
@@ -71,7 +71,7 @@ def patella_point_hessian(pose, xi, points, knee_m_insert0, tuberosity_m, length
                     [[0.0, 0.0], [0.0, -sb]]])  # (3, 2, 2)
     origin, jac_t, hess_t = tibial_point_hessian(
         pose, np.asarray(tuberosity_m, dtype=float) + length_m * w, knee_m_insert0)
-    k_rt, kdrt = _pose_rotation(pose, knee_m_insert0)
+    k_rt, kdrt = pose_rotation(pose, knee_m_insert0)
     jac = np.zeros((3, 11))
     hess = np.zeros((3, 11, 11))
     jac[:, :6], hess[:, :6, :6] = jac_t[0], hess_t[0]

@@ -33,7 +33,7 @@ from cosim.msk.fdk.settings import (
     PatellofemoralContact,
     TibiofemoralContact,
 )
-from cosim.msk.fdk.stiffness import KneeFrames, rest_jacobian
+from cosim.msk.fdk.stiffness import KneeFrames, actuated_jacobians, rest_jacobian
 from cosim.msk.knee_cycle import compartment_centroids
 from cosim.msk.ligaments import PlacedLigaments, ligament_state
 from cosim.msk.model import (
@@ -392,6 +392,15 @@ class FdkKnee:
             return None
         var, rows = self.block(block)
         return rest[np.ix_(self.free[rows], var)] + self.contact_rows(z, var, rows)
+
+    def actuated_jacobians(self, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
+        """The z-derivatives (over all state coordinates) of :meth:`linearise`'s ``tau`` (k,)
+        and ``moment_arms`` (k, m): ``dtau/dz`` (k, nz) and ``d(moment arms)/dz`` (k, m, nz)
+        (:func:`cosim.msk.fdk.stiffness.actuated_jacobians`), for a recruitment's sensitivity
+        to the pose; None where not covered."""
+        if not self.differentiable:
+            return None
+        return actuated_jacobians(self, q_frame, v, a, grf, z)
 
     def fresh_jacobian(self, fn, z, r0, block=None, pf_base=None) -> NDArray[np.float64]:
         """A new dr/dz of a block at ``z`` (arguments as :meth:`differenced_jacobian`'s):

@@ -7,8 +7,9 @@ The residual conjugate to the state coordinates ``z`` (pose (6,), with a free pa
     r = T^T tau_d(q(z)) + sum_s F_s dl_s/dz + sum_b F_b(l_b) dl_b/dz + g_pf(z) - Q_c - Q_reg
 
 - ``tau_d``: ``pinocchio.rnea`` with the prescribed ``v, a`` under the ground reaction, a wrench
-  fixed in the world. ``computeRNEADerivatives`` holds external wrenches fixed in the joints'
-  local frames; a world-fixed one seen from a body moving with ``dq_k`` turns as
+  fixed in the world, differentiated on the model's :class:`SimpleChain` (composite joints
+  split, depth-first order). ``computeRNEADerivatives`` holds external wrenches fixed in the
+  joints' local frames; a world-fixed one seen from a body moving with ``dq_k`` turns as
   ``df = -(J_k x* f)`` (``J_k`` the body's local Jacobian column, ``x*`` the dual cross
   product), which adds ``J^T (J_k x* f)`` to column ``k``. With ``T = dq/dz``
   (``TIBIOFEMORAL_SIGN`` on the tibiofemoral rows, :func:`cosim.msk.model.tendon_patella_q`'s
@@ -42,16 +43,18 @@ from numpy.typing import NDArray
 from cosim.msk.fdk.path_hessians import (
     euler_zxy_derivatives,
     patella_point_hessian,
+    pose_rotation,
     segment_length_hessian,
     tibial_point_hessian,
 )
 from cosim.msk.fdk.settings import SECONDARY
 from cosim.msk.ligaments import blankevoort_force
+from cosim.msk.model import TIBIOFEMORAL_SIGN
 from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.geometry import muscle_geometry
 from cosim.msk.muscles.wrapping import cylinder_wrap_hessian
 
-__all__ = ["KneeFrames", "rest_jacobian", "simple_joint_model", "world_fixed_rnea_derivative"]
+__all__ = ["KneeFrames", "SimpleChain", "actuated_jacobians", "rest_jacobian"]
 
 _FIXED, _TIBIAL, _PATELLAR = 0, 1, 2
 
@@ -76,77 +79,91 @@ class KneeFrames:
         self.knee_m_insert0 = (model.jointPlacements[self.pat].inverse()
                                * model.jointPlacements[self.tib]).homogeneous
         self.data = model.createData()
-        self.simple, self.simple_id = simple_joint_model(model)
-        self.simple_data = self.simple.createData()
+        self.chain = SimpleChain(model)
         self.nz = 11 if patella_free else 6
         self.cols = np.r_[lm.tibiofemoral, lm.patellofemoral] if patella_free \
             else np.asarray(lm.tibiofemoral)
-        # computeRNEADerivatives also writes entries between the tibiofemoral and the
-        # patellofemoral coordinates (0.87 N at a gait state), which sibling joints do not have
-        joint_of = np.array([model.joints[j].idx_v for j in range(1, model.njoints)])
-        owner = np.searchsorted(joint_of, self.cols, side="right")  # joint id of each column
-        support = [set(model.supports[int(j)]) for j in owner]
-        self.related = np.array([[int(owner[k]) in support[i] or int(owner[i]) in support[k]
-                                  for k in range(len(owner))] for i in range(len(owner))])
         moved = set(lm.tibiofemoral) | (set(lm.patellofemoral) if patella_free else set())
         self.moving_points = any(qi in moved for _, _, qi, _ in lm.point_kinematics)
 
 
-def simple_joint_model(model) -> tuple[pin.Model, NDArray[np.int64]]:
-    """``model`` with each composite joint written as the chain of its simple joints (massless
-    bodies between them), and (njoints,) the new id of each joint (its last simple joint, which
-    carries the body): the same coordinates, bodies and ``rnea``. Pinocchio's
-    ``computeRNEADerivatives`` holds a joint's motion subspace constant in its own
+class SimpleChain:
+    """A model written for ``pinocchio.computeRNEADerivatives``: its joints in depth-first
+    order, each composite joint as the chain of its simple joints (massless bodies between
+    them), the same bodies and ``rnea``; ``ids`` (njoints,) the new id of each joint (its last
+    simple joint, which carries the body) and ``order`` (nv,) the model's coordinate of each
+    new one (``q_new = q[order]``).
+
+    Why: Pinocchio's derivative holds a joint's motion subspace constant in its own
     coordinates, which a composite's is not (the rotations' columns of ``Rz Rx Ry T3`` move
-    with its translation): on the tibiofemoral composite its ``dtau/dq`` misses the rotation
-    rows' translation columns (41 N against central differences at a gait state); on the
-    chain it is exact."""
-    out = pin.Model()
-    out.gravity = model.gravity
-    ids = np.zeros(model.njoints, dtype=np.int64)
-    for j in range(1, model.njoints):
-        joint, parent, placement = model.joints[j], int(ids[model.parents[j]]), \
-            model.jointPlacements[j]
-        if joint.shortname() == "JointModelComposite":
-            comp = joint.extract()
-            parts = list(zip(comp.joints, comp.jointPlacements, strict=True))
-            for k, (sub, place) in enumerate(parts):
-                parent = out.addJoint(parent, sub, placement * place if k == 0 else place,
-                                      f"{model.names[j]}_{k}")
-                if k < len(parts) - 1:
-                    out.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
-            ids[j] = parent
-        else:
-            ids[j] = out.addJoint(parent, joint, placement, model.names[j])
-        out.appendBodyToJoint(int(ids[j]), model.inertias[j], pin.SE3.Identity())
-    return out, ids
+    with its translation: on the tibiofemoral composite it missed the rotation rows'
+    translation columns, 41 N at a gait state), and it takes a joint's subtree to be the
+    contiguous coordinates after it, which the lower-limb model's order (the patella between
+    the tibia and the ankle) breaks (the ankle rows' tibiofemoral columns were 0.5 N m off, and
+    tibiofemoral x patellofemoral entries 0.87 N appeared where sibling joints have none)."""
+
+    def __init__(self, model):
+        out = pin.Model()
+        out.gravity = model.gravity
+        ids = np.zeros(model.njoints, dtype=np.int64)
+        order: list[int] = []
+        children = {j: [k for k in range(1, model.njoints) if model.parents[k] == j]
+                    for j in range(model.njoints)}
+        stack = list(reversed(children[0]))
+        while stack:  # depth first, children in id order
+            j = stack.pop()
+            joint, parent = model.joints[j], int(ids[model.parents[j]])
+            placement = model.jointPlacements[j]
+            if joint.shortname() == "JointModelComposite":
+                parts = list(zip(joint.extract().joints, joint.extract().jointPlacements,
+                                 strict=True))
+                for k, (sub, place) in enumerate(parts):
+                    parent = out.addJoint(parent, sub, placement * place if k == 0 else place,
+                                          f"{model.names[j]}_{k}")
+                    if k < len(parts) - 1:
+                        out.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
+                ids[j] = parent
+            else:
+                ids[j] = out.addJoint(parent, joint, placement, model.names[j])
+            out.appendBodyToJoint(int(ids[j]), model.inertias[j], pin.SE3.Identity())
+            order.extend(range(joint.idx_v, joint.idx_v + joint.nv))
+            stack.extend(reversed(children[j]))
+        self.model, self.ids, self.order = out, ids, np.array(order, dtype=np.int64)
+        self.index = np.argsort(self.order)  # the new coordinate of each of the model's
+        self.data = out.createData()
+
+    def rnea_derivative(self, q, v, a, fext, cols) -> tuple[NDArray, NDArray]:
+        """``tau = rnea(q, v, a, fext)`` (nv,) and ``dtau/dq`` (nv, len(cols)) over the
+        coordinates ``cols``, in the model's coordinates, with the external wrenches ``fext``
+        (the model's njoints, 6) ``[force, moment]`` in the joints' local frames *fixed in the
+        world*: Pinocchio's derivative (wrenches fixed in the local frames) plus
+        ``J_j^T (J_j[:, k] x* f_j)`` for every loaded joint ``j`` (``J_j`` its local
+        Jacobian)."""
+        model, data, order = self.model, self.data, self.order
+        ext = np.zeros((model.njoints, 6))
+        ext[self.ids] = fext
+        forces = [pin.Force(w[:3], w[3:]) for w in ext]
+        qn, vn, an = (np.asarray(x, dtype=float)[order] for x in (q, v, a))
+        new_cols = self.index[np.asarray(cols)]
+        pin.computeRNEADerivatives(model, data, qn, vn, an, forces)
+        dtau = np.array(data.dtau_dq[:, new_cols])
+        tau = pin.rnea(model, data, qn, vn, an, forces)
+        pin.computeJointJacobians(model, data, qn)
+        for j in np.flatnonzero(np.any(ext[1:] != 0.0, axis=1)) + 1:
+            jac = pin.getJointJacobian(model, data, int(j), pin.ReferenceFrame.LOCAL)
+            turned = np.array([pin.Motion(jac[:, k]).cross(forces[j]).vector
+                               for k in new_cols]).T  # (6, c)
+            dtau += jac.T @ turned
+        return np.asarray(tau)[self.index], dtau[self.index]
 
 
-def world_fixed_rnea_derivative(model, data, q, v, a, fext, cols) -> tuple[NDArray, NDArray]:
-    """``tau = rnea(q, v, a, fext)`` (nv,) and ``dtau/dq`` (nv, len(cols)) over the coordinates
-    ``cols`` with the external wrenches ``fext`` (njoints, 6) ``[force, moment]`` in the joints'
-    local frames *fixed in the world*: Pinocchio's derivative (wrenches fixed in the local
-    frames) plus ``J_j^T (J_j[:, k] x* f_j)`` for every loaded joint ``j`` (``J_j`` its local
-    Jacobian). ``data`` is overwritten."""
-    forces = [pin.Force(w[:3], w[3:]) for w in fext]
-    pin.computeRNEADerivatives(model, data, q, v, a, forces)
-    dtau = np.array(data.dtau_dq[:, cols])
-    tau = pin.rnea(model, data, q, v, a, forces)
-    pin.computeJointJacobians(model, data, q)
-    for j in np.flatnonzero(np.any(fext[1:] != 0.0, axis=1)) + 1:
-        jac = pin.getJointJacobian(model, data, int(j), pin.ReferenceFrame.LOCAL)
-        f = forces[j]
-        turned = np.array([pin.Motion(jac[:, k]).cross(f).vector for k in cols]).T  # (6, c)
-        dtau += jac.T @ turned
-    return np.array(tau), dtau
-
-
-def _points_in_knee(frames: KneeFrames, data, joints, world, z):
+def _points_in_knee(frames: KneeFrames, lm, data, joints, world, z):
     """Points (n, 3) (world, their joints ``joints``) in the femoral knee frame with their
-    first (n, 3, nz) and second (n, 3, nz, nz) derivatives in ``z``."""
-    nz, lm_knee = frames.nz, data.oMi[frames.hip] * frames.hip_m_knee
+    first (n, 3, nz) and second (n, 3, nz, nz) derivatives in ``z``, and their groups (fixed,
+    tibial, patellar)."""
+    nz, o_m_k = frames.nz, data.oMi[frames.hip] * frames.hip_m_knee
     n = len(world)
-    p = np.array([lm_knee.actInv(x) for x in world]).reshape(n, 3)
+    p = np.array([o_m_k.actInv(x) for x in world]).reshape(n, 3)
     dp, d2p = np.zeros((n, 3, nz)), np.zeros((n, 3, nz, nz))
     group = frames.group[joints]
     tib = np.flatnonzero(group == _TIBIAL)
@@ -154,7 +171,34 @@ def _points_in_knee(frames: KneeFrames, data, joints, world, z):
         local = np.array([data.oMi[frames.tib].actInv(world[i]) for i in tib])
         p[tib], dp[tib, :, :6], d2p[tib, :, :6, :6] = tibial_point_hessian(
             z[:6], local, frames.knee_m_insert0)
+    pat = np.flatnonzero(group == _PATELLAR)
+    if len(pat):
+        t = lm.patellar_tendon
+        local = np.array([data.oMi[frames.pat].actInv(world[i]) for i in pat])
+        p[pat], dp[pat], d2p[pat] = patella_point_hessian(
+            z[:6], z[6:11], local, t.knee_M_insert0, t.tuberosity_m, t.length_m,
+            lm.description.patella_flexion_ratio)
     return p, dp, d2p, group
+
+
+def _ligament_points(frames, lm, data, placed, z):
+    """The bundles' end points (2b: all ``a`` ends, then all ``b`` ends) in the knee frame
+    (:func:`_points_in_knee`), their joints and world positions."""
+    ja, jb = placed.joint_a, placed.joint_b
+    joints = np.r_[ja, jb]
+    world = np.array([data.oMi[int(j)].act(x) for j, x in
+                      zip(joints, np.r_[placed.local_a, placed.local_b], strict=True)])
+    return (*_points_in_knee(frames, lm, data, joints, world, z), joints, world)
+
+
+def _bundle_forces(placed, p):
+    """Tensions (b,) [N] and ``dF/dl`` (b,) [N/m] of the bundles with end points ``p``."""
+    n = len(placed.joint_a)
+    lig = placed.ligaments
+    force, dforce = blankevoort_force(np.linalg.norm(p[n:] - p[:n], axis=1)
+                                      / placed.slack_length_m - 1.0, lig.stiffness_N,
+                                      lig.transition_strain)
+    return force, dforce / placed.slack_length_m
 
 
 def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | None:
@@ -186,11 +230,8 @@ def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | N
             lm.description.patella_flexion_ratio)
     # gravity, inertia and the ground reaction
     cols = frames.cols
-    ext = np.zeros((frames.simple.njoints, 6))
-    ext[frames.simple_id] = grf(data)
-    tau, dtau = world_fixed_rnea_derivative(frames.simple, frames.simple_data, q, v, a, ext,
-                                            cols)
-    dtau = np.where(frames.related, dtau[cols], 0.0)
+    tau, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), cols)
+    dtau = dtau[cols]
     tmap = np.zeros((len(cols), nz))
     tmap[:6, :6] = np.diag(knee.sign)
     if free:
@@ -226,15 +267,7 @@ def _add_segments(out, weights, dweights, p, dp, d2p, a, b) -> None:
 def _add_muscles(out, frames, lm, data, geo, tension, z) -> bool:
     """The held muscle tensions' ``sum F d2L/dz2`` into ``out``; False if a path the unknowns
     change is not covered (a wrap on a moved body, several surfaces or not a cylinder)."""
-    joints = lm.point_joint
-    p, dp, d2p, group = _points_in_knee(frames, data, joints, geo.points, z)
-    if np.any(group == _PATELLAR):
-        pts = np.flatnonzero(group == _PATELLAR)
-        t = lm.patellar_tendon
-        local = np.array([data.oMi[frames.pat].actInv(geo.points[i]) for i in pts])
-        p[pts], dp[pts], d2p[pts] = patella_point_hessian(
-            z[:6], z[6:11], local, t.knee_M_insert0, t.tuberosity_m, t.length_m,
-            lm.description.patella_flexion_ratio)
+    p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     a, b = lm.segment_from, lm.segment_to
     moved = group[a] != group[b]
     f = tension[lm.segment_muscle]
@@ -260,12 +293,7 @@ def _add_cylinder(out, frames, data, w, tension, pa, pb, dps, d2ps) -> None:
     """``F d2L/dz2`` of a segment wrapped over a cylinder on a body the unknowns do not move:
     ``P^T H P + g . d2x/dz2`` with ``x = (p_a, p_b)``, ``P = dx/dz`` and ``g``, ``H`` of
     :func:`cylinder_wrap_hessian` (knee frame)."""
-    k_m_j = (data.oMi[frames.hip] * frames.hip_m_knee).actInv(data.oMi[w.joint])
-    rot = k_m_j.rotation
-    side = None if w.side is None else rot @ w.side
-    e1, e2 = w.basis
-    _, g, h = cylinder_wrap_hessian(pa, pb, k_m_j.act(w.centre_m), rot @ w.axis, w.radius_m,
-                                    side, (rot @ e1, rot @ e2))
+    g, h = _cylinder_in_knee(frames, data, w, pa, pb)
     jac = np.concatenate(dps, axis=0)  # (6, nz)
     out += tension * (jac.T @ h @ jac + np.einsum("k,kij->ij", g[:3], d2ps[0])
                       + np.einsum("k,kij->ij", g[3:], d2ps[1]))
@@ -273,29 +301,14 @@ def _add_cylinder(out, frames, data, w, tension, pa, pb, dps, d2ps) -> None:
 
 def _add_ligaments(out, frames, lm, data, placed, z) -> None:
     """The ligaments' ``sum F d2l/dz2 + (dF/dl) dl/dz dl/dz^T`` into ``out``."""
-    ja, jb = placed.joint_a, placed.joint_b
-    moved = frames.group[ja] != frames.group[jb]
+    n = len(placed.joint_a)
+    moved = frames.group[placed.joint_a] != frames.group[placed.joint_b]
     if not np.any(moved):
         return
-    world = np.concatenate([[data.oMi[int(j)].act(x) for j, x in zip(ja, placed.local_a,
-                                                                        strict=True)],
-                            [data.oMi[int(j)].act(x) for j, x in zip(jb, placed.local_b,
-                                                                        strict=True)]])
-    n = len(ja)
-    p, dp, d2p, _ = _points_in_knee(frames, data, np.r_[ja, jb], world, z)
-    pat = np.flatnonzero(frames.group[np.r_[ja, jb]] == _PATELLAR)
-    if len(pat):
-        t = lm.patellar_tendon
-        local = np.r_[placed.local_a, placed.local_b][pat]
-        p[pat], dp[pat], d2p[pat] = patella_point_hessian(
-            z[:6], z[6:11], local, t.knee_M_insert0, t.tuberosity_m, t.length_m,
-            lm.description.patella_flexion_ratio)
-    length = np.linalg.norm(p[n:] - p[:n], axis=1)
-    lig = placed.ligaments
-    force, dforce = blankevoort_force(length / placed.slack_length_m - 1.0, lig.stiffness_N,
-                                      lig.transition_strain)
+    p, dp, d2p, *_ = _ligament_points(frames, lm, data, placed, z)
+    force, dforce = _bundle_forces(placed, p)
     s = np.flatnonzero(moved)
-    _add_segments(out, force[s], dforce[s] / placed.slack_length_m[s], p, dp, d2p, s, s + n)
+    _add_segments(out, force[s], dforce[s], p, dp, d2p, s, s + n)
 
 
 def _button_smooth_part(frames, lm, pfc, z, origin) -> NDArray[np.float64]:
@@ -318,3 +331,180 @@ def _button_smooth_part(frames, lm, pfc, z, origin) -> NDArray[np.float64]:
     d_omega = np.einsum("aj,abx,bk->xjk", c, vee, c)
     return -(np.einsum("x,xjk->jk", force, origin[2][0]) + np.einsum("x,xjk->jk", moment,
                                                                      d_omega))
+
+
+
+def _subtree(model, root: int) -> set[int]:
+    """The joints of ``root``'s subtree (itself included)."""
+    out = {root}
+    for j in range(root + 1, model.njoints):
+        if model.parents[j] in out:
+            out.add(j)
+    return out
+
+
+def _owner(model, index: int) -> int:
+    """The joint whose velocity coordinates hold ``index``."""
+    for j in range(1, model.njoints):
+        if model.joints[j].idx_v <= index < model.joints[j].idx_v + model.joints[j].nv:
+            return j
+    raise IndexError(index)
+
+
+def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act):
+    """Derivatives of the knee-frame points (:func:`_points_in_knee`, with their ``dp``,
+    ``d2p``) in the actuated coordinates ``act`` (k,): ``dp/dq`` (n, 3, k) and ``d2p/dq dz``
+    (n, 3, k, nz); None for an actuated coordinate other than the knee's flexion among the
+    tibiofemoral ones, or of a joint neither above the femur nor below the tibia. ``data``
+    holds the joint Jacobians of the state.
+
+    Knee flexion is ``z_0`` (``q = S_0 z_0``). A coordinate of a joint above the femur (hip,
+    pelvis) moves the bodies outside the femur's subtree against the femoral knee frame:
+    ``dp/dq = -R_ok^T J_femur(p)[:, q]``, a femur-fixed point's world Jacobian column (none of
+    them moves with ``z``). One below the tibia (ankle, subtalar) moves its subtree's points in
+    the insert frame, ``dx/dq = R_tib^T J(p)[:, q]``, which the pose carries into the knee frame
+    by ``M(z) = K R^T(pose)``: ``dp/dq = M dx/dq``, ``d2p/dq dz_j = dM/dz_j dx/dq``."""
+    model, nz, n = lm.model, frames.nz, len(world)
+    dq, dqz = np.zeros((n, 3, len(act))), np.zeros((n, 3, len(act), nz))
+    r_ko = (data.oMi[frames.hip] * frames.hip_m_knee).rotation.T
+    tib_rot = data.oMi[frames.tib].rotation
+    above = _subtree(model, frames.hip)
+    m, dm = pose_rotation(z[:6], frames.knee_m_insert0)
+    for c, qi in enumerate(act):
+        owner = _owner(model, int(qi))
+        if owner == frames.tib:
+            if qi != lm.tibiofemoral[0]:
+                return None
+            dq[:, :, c], dqz[:, :, c] = TIBIOFEMORAL_SIGN[0] * dp[:, :, 0], \
+                TIBIOFEMORAL_SIGN[0] * d2p[:, :, 0]
+            continue
+        if owner in set(model.supports[frames.hip]):  # the hip or above it
+            moved = np.array([int(j) not in above for j in joints], dtype=bool)
+            if not moved.any():
+                continue
+            jac = pin.getJointJacobian(model, data, frames.hip,
+                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, qi]
+            lin = jac[:3] + np.cross(jac[3:], world[moved] - data.oMi[frames.hip].translation)
+            dq[moved, :, c] = -lin @ r_ko.T
+        elif frames.group[owner] == _TIBIAL:
+            below = _subtree(model, owner)
+            for i in np.flatnonzero([int(j) in below for j in joints]):
+                j = int(joints[i])
+                jac = pin.getJointJacobian(model, data, j,
+                                           pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, qi]
+                dx = tib_rot.T @ (jac[:3] + np.cross(jac[3:], world[i] - data.oMi[j].translation))
+                dq[i, :, c] = m @ dx
+                dqz[i, :, c, :3] = np.einsum("aij,j->ia", dm, dx)
+        else:
+            return None
+    return dq, dqz
+
+
+def _mixed(p, dp, dq, dqz, a, b):
+    """``d2l/dq dz`` (s, k, nz) and ``dl/dq`` (s, k) of straight segments ``a -> b``:
+    ``dv_q^T (I - u u^T) dv_z / l + u . d2v/dq dz``."""
+    v = p[b] - p[a]
+    length = np.linalg.norm(v, axis=1)
+    u = v / length[:, None]
+    dvz, dvq, dvqz = dp[b] - dp[a], dq[b] - dq[a], dqz[b] - dqz[a]
+    proj = dvz - u[:, :, None] * np.einsum("sx,sxn->sn", u, dvz)[:, None, :]
+    mixed = np.einsum("sxk,sxn->skn", dvq, proj) / length[:, None, None] \
+        + np.einsum("sx,sxkn->skn", u, dvqz)
+    return mixed, np.einsum("sx,sxk->sk", u, dvq)
+
+
+def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
+    """The z-derivatives of the actuated DOFs' recruitment problem at the state ``z``
+    (:meth:`FdkKnee.linearise`'s ``tau`` (k,) and ``moment_arms`` (k, m)), over all state
+    coordinates: ``dtau/dz`` (k, nz) [N m or N per rad or m] and ``d(moment arms)/dz``
+    (k, m, nz), the mixed Hessian ``-d2L/dq dz`` of the muscle paths; None where not covered
+    (:func:`rest_jacobian`'s cases, or an actuated coordinate
+    :func:`_actuated_point_derivatives` does not take).
+
+    The knee-flexion row of ``tau`` is ``S_0`` times the flexion row of the residual's
+    ``dr/dz`` without recruited tensions (:func:`rest_jacobian` and the contacts' rows): the
+    reduced flexion force at fixed ``xi`` less the contact's flexion moment. The other rows:
+    the RNEA's (:meth:`SimpleChain.rnea_derivative`) through ``T = dq/dz``, plus the
+    ligaments' and the fixed tensions' ``F d2l/dq dz + (dF/dl) dl/dq dl/dz^T``."""
+    lm, frames = knee.lm, knee.frames
+    data, nz, act = frames.data, frames.nz, knee.actuated
+    z = np.asarray(z, dtype=float)
+    rest = rest_jacobian(knee, q_frame, v, a, grf, z, None)
+    if rest is None:
+        return None
+    q, maps = knee._state(q_frame, z)
+    geo = muscle_geometry(lm, data, q, jacobians=False)
+    pin.computeJointJacobians(lm.model, data, q)
+    p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
+    out = _actuated_point_derivatives(frames, lm, data, lm.point_joint, geo.points, z, dp,
+                                      d2p, act)
+    if out is None:
+        return None
+    dq, dqz = out
+    sa, sb = lm.segment_from, lm.segment_to
+    per_segment = np.zeros((len(sa), len(act), nz))
+    wrapped = {}
+    for k in geo.wrap_order:
+        wrapped.setdefault(lm.wraps[k].segment, []).append(k)
+    straight = group[sa] != group[sb]
+    for seg, ks in wrapped.items():
+        if not straight[seg]:
+            continue
+        straight[seg] = False
+        w = lm.wraps[ks[0]]
+        if len(ks) > 1 or w.kind is not WrapKind.CYLINDER or frames.group[w.joint] != _FIXED:
+            return None
+        g, h = _cylinder_in_knee(frames, data, w, p[sa[seg]], p[sb[seg]])
+        xz = np.concatenate([dp[sa[seg]], dp[sb[seg]]])  # (6, nz)
+        xq = np.concatenate([dq[sa[seg]], dq[sb[seg]]])  # (6, k)
+        xqz = np.concatenate([dqz[sa[seg]], dqz[sb[seg]]])
+        per_segment[seg] = xq.T @ h @ xz + np.einsum("x,xkn->kn", g, xqz)
+    s = np.flatnonzero(straight)
+    if len(s):
+        per_segment[s] = _mixed(p, dp, dq, dqz, sa[s], sb[s])[0]
+    d_arms = -np.einsum("is,skn->kin", lm.segment_matrix, per_segment)
+    # tau: the RNEA through T, the ligaments and the fixed tensions
+    cols = frames.cols
+    _, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), cols)
+    tmap = np.zeros((len(cols), nz))
+    tmap[:6, :6] = np.diag(knee.sign)
+    if maps is not None:
+        tmap[6:, :6], tmap[6:, 6:] = maps[1], maps[0]
+    d_tau = dtau[act] @ tmap
+    if knee.fixed_force is not None:
+        d_tau -= np.einsum("i,kin->kn", knee.fixed_force, d_arms)
+    lp, ldp, ld2p, _, ljoints, lworld = _ligament_points(frames, lm, data, knee.ligaments, z)
+    out = _actuated_point_derivatives(frames, lm, data, ljoints, lworld, z, ldp, ld2p, act)
+    if out is None:
+        return None
+    n = len(knee.ligaments.joint_a)
+    moved = np.flatnonzero(frames.group[ljoints[:n]] != frames.group[ljoints[n:]])
+    if len(moved):
+        force, dforce = _bundle_forces(knee.ligaments, lp)
+        mixed, dl_dq = _mixed(lp, ldp, *out, moved, moved + n)
+        _, dl_dz, _ = segment_length_hessian(lp[moved + n] - lp[moved],
+                                             ldp[moved + n] - ldp[moved],
+                                             ld2p[moved + n] - ld2p[moved])
+        d_tau += np.einsum("s,skn->kn", force[moved], mixed) \
+            + np.einsum("s,sk,sn->kn", dforce[moved], dl_dq, dl_dz)
+    # the knee-flexion row: S_0 times the residual's flexion row without recruited tensions
+    flex = np.flatnonzero(act == lm.tibiofemoral[0])
+    if len(flex):
+        row = rest[0].copy()
+        row[:6] -= knee.contact_jacobian(np.ascontiguousarray(z[:6]))[1][0]
+        if knee.patella_free and knee._pf_stiffness:
+            row += knee.patella_part(z)[1][0]
+        d_tau[flex] = TIBIOFEMORAL_SIGN[0] * row
+    return d_tau, d_arms
+
+
+def _cylinder_in_knee(frames, data, w, pa, pb):
+    """:func:`cylinder_wrap_hessian`'s gradient and Hessian of the wrap ``w`` (on a body the
+    unknowns do not move) for the knee-frame end points ``pa``, ``pb``."""
+    k_m_j = (data.oMi[frames.hip] * frames.hip_m_knee).actInv(data.oMi[w.joint])
+    rot = k_m_j.rotation
+    side = None if w.side is None else rot @ w.side
+    e1, e2 = w.basis
+    _, g, h = cylinder_wrap_hessian(pa, pb, k_m_j.act(w.centre_m), rot @ w.axis, w.radius_m,
+                                    side, (rot @ e1, rot @ e2))
+    return g, h
