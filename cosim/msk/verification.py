@@ -52,7 +52,9 @@
    the analytic contacts that give their Jacobians (:class:`PoseSpring`,
    :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10); so do the
    z-derivatives of the actuated DOFs' recruitment problem (:meth:`FdkKnee.actuated_jacobians`:
-   ``tau`` and the moment arms of :meth:`FdkKnee.linearise`) at the swing state.
+   ``tau`` and the moment arms of :meth:`FdkKnee.linearise`) at the swing state, and the
+   coupled fallback's ``dr/dz`` with the recruitment inside (:meth:`FdkKnee.recruited_jacobian`)
+   there.
 8. Muscle models: :mod:`cosim.msk.muscles.verification` (Hill curves, rigid-tendon fibre,
    recruitment with strengths, wrapping).
 8. The rigid knee's load line (:func:`cosim.msk.knee_cycle.load_line_z`): over 200 seeded joint
@@ -575,8 +577,9 @@ def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
     st = right_leg_states(lm, trial, None, msk.filter)
     rng = np.random.default_rng(11)
     a = rng.normal(size=(6, 6))
-    spring = PoseSpring(a @ a.T * 1e3 + np.diag([50.0, 50.0, 50.0, 2e5, 2e5, 2e5]),
-                        np.asarray(_FDK_NEUTRAL) + 1e-3)
+    k = a @ a.T * 1e3 + np.diag([50.0, 50.0, 50.0, 2e5, 2e5, 2e5])
+    k[0, :] = k[:, 0] = 0.0  # no flexion moment: the muscles carry the knee (few reserves)
+    spring = PoseSpring(k, np.asarray(_FDK_NEUTRAL) + 1e-3)
     pf = PatellarSpring(np.array([0.01, 0.02, 0.005]), np.array([0.03, -0.01, 0.02])) \
         if free else None
     knee = build_knee(lm, _FDK_JOINT_LINE, spring, FdkSettings(), msk, patellofemoral=pf)
@@ -616,7 +619,9 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
     patella, to 1e-6 of its largest entry: the differences' own error is ~1e-10 of it
     (truncation ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
     (:meth:`FdkKnee.actuated_jacobians`) equal central differences of
-    :meth:`FdkKnee.linearise`'s ``tau`` and moment arms at the swing state, to 1e-6."""
+    :meth:`FdkKnee.linearise`'s ``tau`` and moment arms at the swing state, to 1e-6, as does
+    the coupled fallback's (:meth:`FdkKnee.recruited_jacobian`) against differences of the
+    residual with the recruitment re-solved at each state."""
     rows = []
     for free in (False, True):
         knee, states = analytic_jacobian_states(free=free)
@@ -643,6 +648,16 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                     "patella)", "max |d(tau, R)/dz - central| / max", 0.0, err, 1e-6,
                     scale=1.0)
         rows.append(replace(row, note=f"differencing error ~1e-9; margin {row.margin:.2g} of "
+                                      "the tolerance (aim <= 0.1)"))
+        fn = knee.recruited(args)  # the coupled fallback's residual, recruitment inside
+        var, res_rows = knee.block(None)
+        fd = np.stack([(fn(z + e).residual[res_rows] - fn(z - e).residual[res_rows]) / 2e-6
+                       for e in 1e-6 * np.eye(len(z))[var]], axis=-1)
+        err = float(np.abs(knee.recruited_jacobian(*args, z) - fd).max() / np.abs(fd).max())
+        row = check(f"fdk recruited Jacobian = differences ({'free' if free else 'held'} "
+                    "patella)", "max |J_recruited - J_central| / max |J|", 0.0, err, 1e-6,
+                    scale=1.0)
+        rows.append(replace(row, note=f"differencing error ~1e-10; margin {row.margin:.2g} of "
                                       "the tolerance (aim <= 0.1)"))
     return rows
 

@@ -202,3 +202,40 @@ def test_solver_takes_the_analytic_jacobian():
     assert fr.converged
     assert knee.counts["differenced_jacobians"] == 0
     assert knee.counts["analytic_jacobians"] >= 1
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_recruited_jacobian_holds_the_recruitment_sensitivity(free):
+    """The coupled fallback's ``dr/dz`` of ``r(z, F_SO(z))`` (:meth:`FdkKnee.recruited_jacobian`:
+    the held-tension Jacobian at the recruited tensions plus ``(dr/dF) dF_SO/dz``, the active
+    set held) equals central differences of the residual with the recruitment re-solved at
+    each state, at a stance and a swing state; the recruitment's share (the difference from
+    the held-tension Jacobian, entries up to 3e4) is checked to 1e-6 of its largest entry
+    (measured ~1e-8)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
+    var, rows = knee.block(None)
+    for args, z, _ in states:
+        fn = knee.recruited(args)
+        ev = fn(z)
+        jac = knee.recruited_jacobian(*args, z)
+        held = knee.analytic_jacobian(*args, z, ev.recruitment.force_N)
+        fd = np.stack([(fn(z + e).residual[rows] - fn(z - e).residual[rows]) / (2 * H)
+                       for e in H * np.eye(len(z))[var]], axis=-1)
+        share = fd - held
+        assert np.abs(share).max() > 10.0
+        np.testing.assert_allclose(jac - held, share, rtol=0, atol=1e-6 * np.abs(share).max())
+
+
+def test_coupled_fallback_takes_the_analytic_jacobian():
+    """The coupled fallback (``solver._coupled``) on a frame forms its Jacobians analytically:
+    none differenced, and its result meets the tolerance."""
+    from cosim.msk.fdk.settings import FdkFrameStatus
+    from cosim.msk.fdk.solver import _coupled
+
+    knee, states = analytic_jacobian_states(frames=(14,))
+    args, z, _ = states[0]
+    ev = knee.recruited(args)(z)
+    out = _coupled(knee, args, z, ev, ev.recruitment, FdkFrameStatus.MAX_ITERATIONS)
+    assert knee.counts["differenced_jacobians"] == 0
+    assert knee.counts["analytic_jacobians"] >= 1
+    assert out[-1] is FdkFrameStatus.CONVERGED

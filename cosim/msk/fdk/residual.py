@@ -14,7 +14,7 @@ regularising spring towards the neutral pose; with a free patella the reduced re
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,7 +33,12 @@ from cosim.msk.fdk.settings import (
     PatellofemoralContact,
     TibiofemoralContact,
 )
-from cosim.msk.fdk.stiffness import KneeFrames, actuated_jacobians, rest_jacobian
+from cosim.msk.fdk.stiffness import (
+    KneeFrames,
+    actuated_jacobians,
+    recruited_force_derivative,
+    rest_jacobian,
+)
 from cosim.msk.knee_cycle import compartment_centroids
 from cosim.msk.ligaments import PlacedLigaments, ligament_state
 from cosim.msk.model import (
@@ -49,8 +54,8 @@ from cosim.msk.muscles.geometry import muscle_geometry, muscle_joint_forces
 from cosim.msk.recruitment.optimisation import FrameSolution, StaticOptimisation
 
 __all__ = ["FdkKnee", "HeldTensions", "Linearisation", "LinearisedContact",
-           "LinearisedPatellofemoral", "joint_line_height", "patellar_geometry",
-           "quadriceps_preload"]
+           "LinearisedPatellofemoral", "RecruitedTensions", "joint_line_height",
+           "patellar_geometry", "quadriceps_preload"]
 
 
 @dataclass(frozen=True)
@@ -247,6 +252,20 @@ class HeldTensions:
         return self.knee.evaluate(*self.args, z, self.force)
 
 
+@dataclass(frozen=True)
+class RecruitedTensions:
+    """``z -> knee.recruit_and_evaluate(*args, z)``: a frame's residual with the recruitment
+    re-solved at every state (the coupled fallback; the evaluation carries its
+    ``recruitment``), which :meth:`FdkKnee.fresh_jacobian` differentiates analytically."""
+
+    knee: Any
+    args: tuple
+
+    def __call__(self, z) -> Evaluation:
+        so, ev = self.knee.recruit_and_evaluate(*self.args, z)
+        return replace(ev, recruitment=so)
+
+
 class FdkKnee:
     """Workspace of the FDK solve for one model, ligament set and contact model.
 
@@ -402,16 +421,46 @@ class FdkKnee:
             return None
         return actuated_jacobians(self, q_frame, v, a, grf, z)
 
+    def recruited(self, args) -> "RecruitedTensions":
+        """The residual of the frame ``args = (q_frame, v, a, grf)`` as a function of the
+        state with the recruitment re-solved there (the coupled fallback's)."""
+        return RecruitedTensions(self, tuple(args))
+
+    def recruited_jacobian(self, q_frame, v, a, grf, z, block=None) -> NDArray | None:
+        """dr/dz of a block of ``r(z, F_SO(z))``, the residual with the recruitment at the
+        state: the held-tension Jacobian at the recruited tensions (:meth:`analytic_jacobian`)
+        plus ``(dr/dF) dF_SO/dz`` (``dr/dF`` exact, :meth:`linearise`; ``dF_SO/dz`` the
+        recruitment's sensitivity with its active set held,
+        :func:`cosim.msk.fdk.stiffness.recruited_force_derivative`, from
+        :meth:`actuated_jacobians`); None where not covered (or the cubed criterion)."""
+        if not self.differentiable or self.recruitment is None:
+            return None
+        lin = self.linearise(q_frame, v, a, grf, z)
+        sol = self.recruitment.solve(lin.moment_arms, lin.tau)
+        held = self.analytic_jacobian(q_frame, v, a, grf, z, sol.force_N, block)
+        act = self.actuated_jacobians(q_frame, v, a, grf, z)
+        if not sol.success or held is None or act is None:
+            return None
+        d_force = recruited_force_derivative(self.recruitment, sol.activation,
+                                             lin.moment_arms, lin.tau, act[1], act[0])
+        if d_force is None:
+            return None
+        var, rows = self.block(block)
+        return held + lin.residual_per_N[rows] @ d_force[:, var]
+
     def fresh_jacobian(self, fn, z, r0, block=None, pf_base=None) -> NDArray[np.float64]:
         """A new dr/dz of a block at ``z`` (arguments as :meth:`differenced_jacobian`'s):
-        analytic (:meth:`analytic_jacobian`, counted in ``counts["analytic_jacobians"]``)
-        where ``fn`` holds the tensions of a frame (:meth:`held`) and it is covered, else
-        differenced (e.g. with the recruitment inside ``fn``)."""
+        analytic, counted in ``counts["analytic_jacobians"]``, where ``fn`` holds the tensions
+        of a frame (:meth:`held`: :meth:`analytic_jacobian`) or re-solves its recruitment
+        (:meth:`recruited`: :meth:`recruited_jacobian`) and it is covered; else differenced."""
+        jac = None
         if isinstance(fn, HeldTensions) and fn.knee is self:
             jac = self.analytic_jacobian(*fn.args, z, fn.force, block)
-            if jac is not None:
-                self.counts["analytic_jacobians"] += 1
-                return jac
+        elif isinstance(fn, RecruitedTensions) and fn.knee is self:
+            jac = self.recruited_jacobian(*fn.args, z, block)
+        if jac is not None:
+            self.counts["analytic_jacobians"] += 1
+            return jac
         return self.differenced_jacobian(fn, z, r0, block, pf_base)
 
     # -- the patella ----------------------------------------------------------------------

@@ -288,12 +288,9 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
     """Fallback when the recruitment / pose alternation does not settle (light, soft swing
     frames): LM on ``r(z, F_SO(z))`` with the recruitment re-solved inside every residual, so
-    that the Jacobian (forward differences, one recruitment per unknown) holds dF/dz."""
-
-    def fn(p):
-        so, ev = knee.recruit_and_evaluate(*args, p)
-        return replace(ev, recruitment=so)
-
+    that the Jacobian holds dF/dz (analytic, :meth:`FdkKnee.recruited_jacobian`, where
+    covered; else forward differences, one recruitment per unknown)."""
+    fn = knee.recruited(args)
     knee.counts["coupled_fallbacks"] += 1
     saved = dict(knee.jacobian), dict(knee.jacobian_force)
     new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False,

@@ -54,7 +54,8 @@ from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.geometry import muscle_geometry
 from cosim.msk.muscles.wrapping import cylinder_wrap_hessian
 
-__all__ = ["KneeFrames", "SimpleChain", "actuated_jacobians", "rest_jacobian"]
+__all__ = ["KneeFrames", "SimpleChain", "actuated_jacobians", "recruited_force_derivative",
+           "rest_jacobian"]
 
 _FIXED, _TIBIAL, _PATELLAR = 0, 1, 2
 
@@ -508,3 +509,42 @@ def _cylinder_in_knee(frames, data, w, pa, pb):
     _, g, h = cylinder_wrap_hessian(pa, pb, k_m_j.act(w.centre_m), rot @ w.axis, w.radius_m,
                                     side, (rot @ e1, rot @ e2))
     return g, h
+
+
+
+def recruited_force_derivative(recruitment, activation, moment_arms, tau, d_arms, d_tau
+                               ) -> NDArray[np.float64] | None:
+    """``dF/dz`` (m, nz) [N per rad or m] of the squared-criterion recruitment's tensions
+    ``F = F0 a`` when its problem moves with the state: ``moment_arms`` (k, m), ``tau`` (k,)
+    and their derivatives ``d_arms`` (k, m, nz), ``d_tau`` (k, nz) (:func:`actuated_jacobians`),
+    at its solution ``activation`` (m,), the activations at their bounds held (the active set
+    fixed).
+
+    On the free muscles ``f`` (``0 < a < 1``; the reserves are always free), with
+    ``A = R diag(F0)`` and ``b`` the muscles at a bound, the optimum is
+    ``a_f = (2 w_f)^-1 A_f^T lam``, ``S lam = tau - A_b a_b``,
+    ``S = A_f (2 w_f)^-1 A_f^T + diag(r_opt^2 / 2)`` (:mod:`cosim.msk.recruitment.active_set`);
+    so ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
+    transpose``, and ``da_f = (2 w_f)^-1 (dA_f^T lam + A_f^T dlam)``. None for the cubed
+    criterion (IPOPT)."""
+    from cosim.msk.recruitment.optimisation import Recruitment
+
+    if recruitment.settings.criterion is Recruitment.ACTIVATION_CUBED:
+        return None
+    f0, w, r_opt = recruitment.f0, recruitment.weights, recruitment.reserve_optimal_Nm
+    a = np.asarray(activation, dtype=float)
+    free = (a > 0.0) & (a < 1.0)
+    amat = np.asarray(moment_arms, dtype=float) * f0
+    da = np.asarray(d_arms, dtype=float) * f0[None, :, None]
+    inv_h = 1.0 / (2.0 * w[free])
+    af, daf, dab = amat[:, free], da[:, free], da[:, ~free]
+    s = (af * inv_h) @ af.T + np.diag(r_opt ** 2 / 2.0)
+    lam = np.linalg.solve(s, np.asarray(tau, dtype=float) - amat[:, ~free] @ a[~free])
+    ds = np.einsum("kin,i,li->kln", daf, inv_h, af)
+    ds = ds + ds.transpose(1, 0, 2)
+    rhs = np.asarray(d_tau, dtype=float) - np.einsum("kin,i->kn", dab, a[~free]) \
+        - np.einsum("kln,l->kn", ds, lam)
+    dlam = np.linalg.solve(s, rhs)
+    out = np.zeros((len(a), da.shape[2]))
+    out[free] = inv_h[:, None] * (np.einsum("kin,k->in", daf, lam) + af.T @ dlam)
+    return out * f0[:, None]
