@@ -29,6 +29,12 @@ The residual conjugate to the state coordinates ``z`` (pose (6,), with a free pa
   angular velocity per unit ``z_j``, both in the femoral knee frame).
 - ``Q_reg``: the constant stiffness of the regularising springs.
 
+The actuated rows (:func:`actuated_jacobians`): the z-derivatives of the recruitment
+problem's ``tau`` and moment arms (the paths' mixed Hessians in the actuated coordinates and
+``z``), and through them the recruitment's sensitivity (:func:`recruited_force_derivative`),
+which gives the coupled fallback's ``dr/dz`` with the recruitment inside
+(:meth:`FdkKnee.recruited_jacobian`).
+
 Not covered (:func:`rest_jacobian` returns None, and the solver differences the Jacobian,
 counted in ``FdkKnee.counts["differenced_jacobians"]``): a wrap on a body the unknowns move, a
 segment over several surfaces, sphere, torus and ellipsoid wraps on a path the unknowns change,
