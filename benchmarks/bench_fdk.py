@@ -9,7 +9,8 @@
                                                    # alignment, ground reaction at 15 Hz
                                    [--figures DIR] # where the blind-trial CSVs go (docs/figures)
     python benchmarks/bench_fdk.py --compare-old   # + each cycle with the previous solver (LM on
-                                                   # |r|^2, differenced Jacobians)
+                                                   # |r|^2, a fresh Jacobian per step: analytic
+                                                   # since session 9, differenced before)
     python benchmarks/bench_fdk.py --baseline REV  # + each cycle with the library of the git
                                                    # revision REV (e.g. the session's start),
                                                    # run first, in a subprocess, same machine
@@ -343,7 +344,7 @@ def main():
     variants = [(f"{sch} scheme", settings if sch == "alternation"
                  else replace(settings, scheme=sch)) for sch in schemes]
     if args.compare_old:
-        variants.append(("old: LM, differenced Jacobian",
+        variants.append(("old: LM, a fresh Jacobian per step",
                          replace(settings, energy_merit=False, secant_jacobian=False)))
     folder = tempfile.TemporaryDirectory() if args.baseline else None
     for free in modes:
