@@ -236,28 +236,47 @@ def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | N
             z[:6], z[6:11], np.zeros((1, 3)), t.knee_M_insert0, t.tuberosity_m, t.length_m,
             lm.description.patella_flexion_ratio)
     # gravity, inertia and the ground reaction
-    cols = frames.cols
-    tau, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), cols)
-    dtau = dtau[cols]
-    tmap = np.zeros((len(cols), nz))
-    tmap[:6, :6] = np.diag(knee.sign)
+    tau, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), frames.cols)
+    tmap = _coordinate_map(knee, maps)
+    out += tmap.T @ dtau[frames.cols] @ tmap
     if free:
-        dxi, dpose = maps
-        tmap[6:, :6], tmap[6:, 6:] = dpose, dxi
-        pf = lm.patellofemoral
-        out += tmap.T @ dtau @ tmap
-        out += np.einsum("k,kij->ij", tau[pf[:3]], patellar_origin[2][0])
+        out += np.einsum("k,kij->ij", tau[lm.patellofemoral[:3]], patellar_origin[2][0])
         pfc = knee.pf_result(z)
         if pfc is None:
             return None
         out += _button_smooth_part(frames, lm, pfc, z, patellar_origin)
-    else:
-        out += tmap.T @ dtau @ tmap
     # the regularising springs (r = ... - Q_reg, Q_reg = -k (z - z_ref))
     out[SECONDARY, SECONDARY] += settings.regularisation
     if free:
         out[6:11, 6:11] += settings.regularisation_Nm_per_rad * np.eye(5)
     return out
+
+
+def _coordinate_map(knee, maps) -> NDArray[np.float64]:
+    """``T = dq/dz`` (len(cols), nz) of the chain's columns (:attr:`KneeFrames.cols`): the
+    tibiofemoral ``TIBIOFEMORAL_SIGN``, with a free patella ``tendon_patella_q``'s maps."""
+    frames = knee.frames
+    tmap = np.zeros((len(frames.cols), frames.nz))
+    tmap[:6, :6] = np.diag(knee.sign)
+    if maps is not None:
+        tmap[6:, :6], tmap[6:, 6:] = maps[1], maps[0]
+    return tmap
+
+
+def _wrapped(frames, lm, geo, moved):
+    """The segments the unknowns change (``moved`` (S,)) split into straight ones (a mask) and
+    wrapped ones (``{segment: wrap}``); None if one is not covered (a wrap on a moved body,
+    several surfaces on one segment, or not a cylinder)."""
+    straight, wraps = moved.copy(), {}
+    for k in geo.wrap_order:
+        seg = lm.wraps[k].segment
+        if not moved[seg]:
+            continue
+        w = lm.wraps[k]
+        if seg in wraps or w.kind is not WrapKind.CYLINDER or frames.group[w.joint] != _FIXED:
+            return None
+        straight[seg], wraps[seg] = False, w
+    return straight, wraps
 
 
 def _add_segments(out, weights, dweights, p, dp, d2p, a, b) -> None:
@@ -276,19 +295,12 @@ def _add_muscles(out, frames, lm, data, geo, tension, z) -> bool:
     change is not covered (a wrap on a moved body, several surfaces or not a cylinder)."""
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     a, b = lm.segment_from, lm.segment_to
-    moved = group[a] != group[b]
     f = tension[lm.segment_muscle]
-    wrapped = {}
-    for k in geo.wrap_order:
-        wrapped.setdefault(lm.wraps[k].segment, []).append(k)
-    straight = moved & (f != 0.0)
-    for seg, ks in wrapped.items():
-        if not straight[seg]:
-            continue
-        straight[seg] = False
-        w = lm.wraps[ks[0]]
-        if len(ks) > 1 or w.kind is not WrapKind.CYLINDER or frames.group[w.joint] != _FIXED:
-            return False
+    split = _wrapped(frames, lm, geo, (group[a] != group[b]) & (f != 0.0))
+    if split is None:
+        return False
+    straight, wraps = split
+    for seg, w in wraps.items():
         _add_cylinder(out, frames, data, w, f[seg], p[a[seg]], p[b[seg]],
                       (dp[a[seg]], dp[b[seg]]), (d2p[a[seg]], d2p[b[seg]]))
     s = np.flatnonzero(straight)
@@ -450,17 +462,11 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     dq, dqz = out
     sa, sb = lm.segment_from, lm.segment_to
     per_segment = np.zeros((len(sa), len(act), nz))
-    wrapped = {}
-    for k in geo.wrap_order:
-        wrapped.setdefault(lm.wraps[k].segment, []).append(k)
-    straight = group[sa] != group[sb]
-    for seg, ks in wrapped.items():
-        if not straight[seg]:
-            continue
-        straight[seg] = False
-        w = lm.wraps[ks[0]]
-        if len(ks) > 1 or w.kind is not WrapKind.CYLINDER or frames.group[w.joint] != _FIXED:
-            return None
+    split = _wrapped(frames, lm, geo, group[sa] != group[sb])
+    if split is None:
+        return None
+    straight, wraps = split
+    for seg, w in wraps.items():
         g, h = _cylinder_in_knee(frames, data, w, p[sa[seg]], p[sb[seg]])
         xz = np.concatenate([dp[sa[seg]], dp[sb[seg]]])  # (6, nz)
         xq = np.concatenate([dq[sa[seg]], dq[sb[seg]]])  # (6, k)
@@ -471,13 +477,8 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
         per_segment[s] = _mixed(p, dp, dq, dqz, sa[s], sb[s])[0]
     d_arms = -np.einsum("is,skn->kin", lm.segment_matrix, per_segment)
     # tau: the RNEA through T, the ligaments and the fixed tensions
-    cols = frames.cols
-    _, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), cols)
-    tmap = np.zeros((len(cols), nz))
-    tmap[:6, :6] = np.diag(knee.sign)
-    if maps is not None:
-        tmap[6:, :6], tmap[6:, 6:] = maps[1], maps[0]
-    d_tau = dtau[act] @ tmap
+    _, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), frames.cols)
+    d_tau = dtau[act] @ _coordinate_map(knee, maps)
     if knee.fixed_force is not None:
         d_tau -= np.einsum("i,kin->kn", knee.fixed_force, d_arms)
     lp, ldp, ld2p, _, ljoints, lworld = _ligament_points(frames, lm, data, knee.ligaments, z)
