@@ -238,7 +238,7 @@ class _Timer:
 
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HeldTensions:
     """``z -> knee.evaluate(*args, z, force)``: a frame's residual with the recruited tensions
     held (:meth:`FdkKnee.held`), which :meth:`FdkKnee.fresh_jacobian` differentiates
@@ -252,7 +252,7 @@ class HeldTensions:
         return self.knee.evaluate(*self.args, z, self.force)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RecruitedTensions:
     """``z -> knee.recruit_and_evaluate(*args, z)``: a frame's residual with the recruitment
     re-solved at every state (the coupled fallback; the evaluation carries its
