@@ -14,7 +14,7 @@ regularising spring towards the neutral pose; with a free patella the reduced re
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,12 @@ from cosim.msk.fdk.settings import (
     PatellofemoralContact,
     TibiofemoralContact,
 )
+from cosim.msk.fdk.stiffness import (
+    KneeFrames,
+    actuated_jacobians,
+    recruited_force_derivative,
+    rest_jacobian,
+)
 from cosim.msk.knee_cycle import compartment_centroids
 from cosim.msk.ligaments import PlacedLigaments, ligament_state
 from cosim.msk.model import (
@@ -47,8 +53,9 @@ from cosim.msk.model_description import ModelDescription, load_model_description
 from cosim.msk.muscles.geometry import muscle_geometry, muscle_joint_forces
 from cosim.msk.recruitment.optimisation import FrameSolution, StaticOptimisation
 
-__all__ = ["FdkKnee", "Linearisation", "LinearisedContact", "LinearisedPatellofemoral",
-           "joint_line_height", "patellar_geometry", "quadriceps_preload"]
+__all__ = ["FdkKnee", "HeldTensions", "Linearisation", "LinearisedContact",
+           "LinearisedPatellofemoral", "RecruitedTensions", "joint_line_height",
+           "patellar_geometry", "quadriceps_preload"]
 
 
 @dataclass(frozen=True)
@@ -231,6 +238,34 @@ class _Timer:
 
 
 
+@dataclass(frozen=True, eq=False)
+class HeldTensions:
+    """``z -> knee.evaluate(*args, z, force)``: a frame's residual with the recruited tensions
+    held (:meth:`FdkKnee.held`), which :meth:`FdkKnee.fresh_jacobian` differentiates
+    analytically."""
+
+    knee: Any
+    args: tuple
+    force: Any
+
+    def __call__(self, z) -> Evaluation:
+        return self.knee.evaluate(*self.args, z, self.force)
+
+
+@dataclass(frozen=True, eq=False)
+class RecruitedTensions:
+    """``z -> knee.recruit_and_evaluate(*args, z)``: a frame's residual with the recruitment
+    re-solved at every state (the coupled fallback; the evaluation carries its
+    ``recruitment``), which :meth:`FdkKnee.fresh_jacobian` differentiates analytically."""
+
+    knee: Any
+    args: tuple
+
+    def __call__(self, z) -> Evaluation:
+        so, ev = self.knee.recruit_and_evaluate(*self.args, z)
+        return replace(ev, recruitment=so)
+
+
 class FdkKnee:
     """Workspace of the FDK solve for one model, ligament set and contact model.
 
@@ -276,7 +311,8 @@ class FdkKnee:
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
         # solver events per cycle: differenced Jacobians, coupled fallbacks
-        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0}
+        self.counts = {"differenced_jacobians": 0, "analytic_jacobians": 0,
+                       "coupled_fallbacks": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         # the muscle tensions each stored Jacobian was formed with (free patella)
         self.jacobian_force: dict = {}
@@ -310,6 +346,7 @@ class FdkKnee:
         else:
             self.free = SECONDARY
             rot = ROTATIONAL
+        self.frames = KneeFrames(lm, self.patella_free)
         self.tol = np.where(rot, s.moment_tolerance_Nm, s.force_tolerance_N)
         self.cap = np.where(rot, s.max_step_rad, s.max_step_m)
         self.fd_step = np.where(rot, s.fd_step_rad, s.fd_step_m)
@@ -356,6 +393,75 @@ class FdkKnee:
                 p[var[j]] += h[j]
                 jac[:, j] = (fn(p).residual[rows] - r0[rows]) / h[j]
         return jac
+
+    def held(self, args, force) -> "HeldTensions":
+        """The residual of the frame ``args = (q_frame, v, a, grf)`` as a function of the
+        state with the recruited tensions ``force`` (m,) [N] held (None: none recruited)."""
+        return HeldTensions(self, tuple(args), force)
+
+    def analytic_jacobian(self, q_frame, v, a, grf, z, force, block=None) -> NDArray | None:
+        """dr/dz of a block at the state ``z`` with the recruited tensions ``force`` held,
+        analytic (:mod:`cosim.msk.fdk.stiffness` plus the contacts' part,
+        :meth:`contact_rows`); None where it is not covered (a tibiofemoral contact without its
+        Jacobian, or a path or contact that module lists)."""
+        if not self.differentiable:
+            return None
+        rest = rest_jacobian(self, q_frame, v, a, grf, z, force)
+        if rest is None:
+            return None
+        var, rows = self.block(block)
+        return rest[np.ix_(self.free[rows], var)] + self.contact_rows(z, var, rows)
+
+    def actuated_jacobians(self, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
+        """The z-derivatives (over all state coordinates) of :meth:`linearise`'s ``tau`` (k,)
+        and ``moment_arms`` (k, m): ``dtau/dz`` (k, nz) and ``d(moment arms)/dz`` (k, m, nz)
+        (:func:`cosim.msk.fdk.stiffness.actuated_jacobians`), for a recruitment's sensitivity
+        to the pose; None where not covered."""
+        if not self.differentiable:
+            return None
+        return actuated_jacobians(self, q_frame, v, a, grf, z)
+
+    def recruited(self, args) -> "RecruitedTensions":
+        """The residual of the frame ``args = (q_frame, v, a, grf)`` as a function of the
+        state with the recruitment re-solved there (the coupled fallback's)."""
+        return RecruitedTensions(self, tuple(args))
+
+    def recruited_jacobian(self, q_frame, v, a, grf, z, block=None) -> NDArray | None:
+        """dr/dz of a block of ``r(z, F_SO(z))``, the residual with the recruitment at the
+        state: the held-tension Jacobian at the recruited tensions (:meth:`analytic_jacobian`)
+        plus ``(dr/dF) dF_SO/dz`` (``dr/dF`` exact, :meth:`linearise`; ``dF_SO/dz`` the
+        recruitment's sensitivity with its active set held,
+        :func:`cosim.msk.fdk.stiffness.recruited_force_derivative`, from
+        :meth:`actuated_jacobians`); None where not covered (or the cubed criterion)."""
+        if not self.differentiable or self.recruitment is None:
+            return None
+        lin = self.linearise(q_frame, v, a, grf, z)
+        sol = self.recruitment.solve(lin.moment_arms, lin.tau)
+        held = self.analytic_jacobian(q_frame, v, a, grf, z, sol.force_N, block)
+        act = self.actuated_jacobians(q_frame, v, a, grf, z)
+        if not sol.success or held is None or act is None:
+            return None
+        d_force = recruited_force_derivative(self.recruitment, sol.activation,
+                                             lin.moment_arms, lin.tau, act[1], act[0])
+        if d_force is None:
+            return None
+        var, rows = self.block(block)
+        return held + lin.residual_per_N[rows] @ d_force[:, var]
+
+    def fresh_jacobian(self, fn, z, r0, block=None, pf_base=None) -> NDArray[np.float64]:
+        """A new dr/dz of a block at ``z`` (arguments as :meth:`differenced_jacobian`'s):
+        analytic, counted in ``counts["analytic_jacobians"]``, where ``fn`` holds the tensions
+        of a frame (:meth:`held`: :meth:`analytic_jacobian`) or re-solves its recruitment
+        (:meth:`recruited`: :meth:`recruited_jacobian`) and it is covered; else differenced."""
+        jac = None
+        if isinstance(fn, HeldTensions) and fn.knee is self:
+            jac = self.analytic_jacobian(*fn.args, z, fn.force, block)
+        elif isinstance(fn, RecruitedTensions) and fn.knee is self:
+            jac = self.recruited_jacobian(*fn.args, z, block)
+        if jac is not None:
+            self.counts["analytic_jacobians"] += 1
+            return jac
+        return self.differenced_jacobian(fn, z, r0, block, pf_base)
 
     # -- the patella ----------------------------------------------------------------------
     def held_xi(self, flexion: float) -> NDArray[np.float64]:
@@ -490,21 +596,36 @@ class FdkKnee:
             return part
         lm, data = self.lm, self._pf_data
         q = lm.neutral_q()
-        hit = self._pf_results.get(key)
-        if hit is None:  # not evaluated at this state: the contact at its kinematics
-            q_pf, dxi, dpose = tendon_patella_q(lm, z[:6], z[6:11], derivatives=True)
-            q[self.pf] = q_pf[0]
-            pin.forwardKinematics(lm.model, data, q)
-            o_m_c = data.oMi[self._hip] * self._world_M_component
-            res = self.patellofemoral((o_m_c.inverse() * data.oMi[self._pat]).homogeneous)
-            hit = (res, q_pf[0], (dxi[0], dpose[0]))
-        res, q[self.pf], (dxi, dpose) = hit
+        res, q[self.pf], (dxi, dpose) = self._pf_state(z, key)
         jac = pin.computeJointJacobian(lm.model, data, q, self._pat)[:, self._pf_v]
         rot = np.asarray(res.femur_M_patella, dtype=float)[:3, :3]
         a = np.r_[rot @ jac[3:], rot @ jac[:3]] @ np.c_[dpose, dxi]
         w = np.r_[np.asarray(res.moment_Nm, dtype=float), np.asarray(res.force_N, dtype=float)]
         return _kept(self._pf_parts, key, (-a.T @ w, -a.T @ np.asarray(res.stiffness) @ a),
                      _PF_MEMO)
+
+    def _pf_state(self, z, key):
+        """The patellofemoral result, ``q_pf`` and its maps at the state ``z`` (11,) (key: its
+        bytes): an evaluated state's, else the contact at the state's kinematics."""
+        hit = self._pf_results.get(key)
+        if hit is not None:
+            return hit
+        lm, data = self.lm, self._pf_data
+        q = lm.neutral_q()
+        q_pf, dxi, dpose = tendon_patella_q(lm, z[:6], z[6:11], derivatives=True)
+        q[self.pf] = q_pf[0]
+        pin.forwardKinematics(lm.model, data, q)
+        o_m_c = data.oMi[self._hip] * self._world_M_component
+        res = self.patellofemoral((o_m_c.inverse() * data.oMi[self._pat]).homogeneous)
+        return res, q_pf[0], (dxi[0], dpose[0])
+
+    def pf_result(self, z):
+        """The patellofemoral contact's result at the state ``z`` (11,) if it gives its
+        stiffness (else None)."""
+        if not self._pf_stiffness:
+            return None
+        z = np.ascontiguousarray(z, dtype=float)
+        return self._pf_state(z, z.tobytes())[0]
 
     def tension_part(self, z, q, force_change) -> NDArray[np.float64]:
         """(11, 11) change of ``dr/dz`` over all state coordinates when the held muscle tensions

@@ -6,11 +6,12 @@ Jacobian): recruitment at the current knee state, then the secondary solve with 
 held: Newton globalised by the potential energy whose gradient the residual is
 (:func:`_energy_newton`), with secant Jacobians (the contacts' stiffness exact, the rest by
 Broyden's update, and with a free patella the quadriceps' part of a tension change
-analytic; differenced only when a step finds no energy descent or none is stored), and the
-scaled Levenberg-Marquardt of :mod:`cosim.core.least_squares` from where it stops if it has
-not converged; repeated until the residual with the *new* recruitment at the new state meets
-the tolerance; if the alternation does not settle, LM on ``r(z, F_SO(z))`` with the
-recruitment inside every residual (differenced Jacobian); a frame that still fails is
+analytic; formed afresh, analytically (:mod:`cosim.msk.fdk.stiffness`), only when a step finds
+no energy descent or none is stored), and the scaled Levenberg-Marquardt of
+:mod:`cosim.core.least_squares` from where it stops if it has not converged; repeated until the
+residual with the *new* recruitment at the new state meets the tolerance; if the alternation
+does not settle, LM on ``r(z, F_SO(z))`` with the recruitment inside every residual
+(differenced Jacobian); a frame that still fails is
 re-approached in four flexion increments from the previous frame.
 """
 
@@ -63,8 +64,8 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
     frame (:meth:`FdkKnee.inherited_jacobian`). With a differentiable contact (and
     ``quasi_newton``) the Jacobian after an accepted step is the secant one
     (:meth:`FdkKnee.secant_jacobian`: the contact's part exact, the rest by Broyden's update),
-    differenced again only when a step with it fails. ``ev``: ``fn(z)`` where the caller has
-    it. Returns (z, evaluation, iterations)."""
+    formed afresh (:meth:`FdkKnee.fresh_jacobian`) only when a step with it fails. ``ev``:
+    ``fn(z)`` where the caller has it. Returns (z, evaluation, iterations)."""
     var, rows = knee.block(block)
     at = [None]  # the state of the last Jacobian
 
@@ -76,8 +77,8 @@ def _newton(knee: FdkKnee, fn, z, budget, reuse=True, block=None, quasi_newton=T
 
     def jacobian(x, r, value):
         at[0] = value[0]
-        return knee.differenced_jacobian(fn, value[0], value[1].residual, block,
-                                         value[1].pf_contact)
+        return knee.fresh_jacobian(fn, value[0], value[1].residual, block,
+                                   value[1].pf_contact)
 
     def secant(jac, x, value, x_new, value_new):
         at[0] = value_new[0]
@@ -119,9 +120,9 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
     directions of both sides raise ``|r|``); the energy has none. The Jacobian: the stored one
     of the previous pass or frame to start, then, with a differentiable contact and
     ``FdkSettings.secant_jacobian``, the secant one (:meth:`FdkKnee.secant_jacobian`);
-    differenced afresh (:meth:`FdkKnee.differenced_jacobian`) when a step with an inherited or
-    updated one finds no energy descent. The inherited one gets the quadriceps' part of the
-    change of the held tensions ``force`` since it was formed
+    formed afresh (:meth:`FdkKnee.fresh_jacobian`: analytic where covered, else differenced)
+    when a step with an inherited or updated one finds no energy descent. The inherited one
+    gets the quadriceps' part of the change of the held tensions ``force`` since it was formed
     (:meth:`FdkKnee.inherited_jacobian`). ``ev``: ``fn(z)`` where the caller has it. Returns
     (z, evaluation, iterations, converged).
     """
@@ -138,7 +139,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
             break
         its += 1
         if jac is None:
-            jac = knee.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
+            jac = knee.fresh_jacobian(fn, z, ev.residual, block, ev.pf_contact)
             fresh = True
         h = jac * cap * cap[:, None]
         h = 0.5 * (h + h.T)
@@ -166,7 +167,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
         if accepted is None:
             if fresh:  # no energy descent along the exact Newton direction: stalled
                 break
-            jac = None  # an inherited or updated Jacobian: difference it afresh
+            jac = None  # an inherited or updated Jacobian: form it afresh
             continue
         if quasi:
             jac, fresh = knee.secant_jacobian(jac, (z, ev), accepted, var, rows), False
@@ -260,7 +261,7 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
         # pass starts from the last Jacobian; with a free patella it gets the quadriceps'
         # part of the tension change (the quadriceps end on the patella, so the new
         # recruitment changes dr/dz by dF d2L/dz2 there, :meth:`FdkKnee.tension_part`)
-        new_z, ev, k = solve_secondary(knee, lambda p, f=force: knee.evaluate(*args, p, f), z,
+        new_z, ev, k = solve_secondary(knee, knee.held(args, force), z,
                                        s.max_iterations - its,
                                        ev=None if force is not recruited else ev, force=force)
         its += k
@@ -287,12 +288,9 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
     """Fallback when the recruitment / pose alternation does not settle (light, soft swing
     frames): LM on ``r(z, F_SO(z))`` with the recruitment re-solved inside every residual, so
-    that the Jacobian (forward differences, one recruitment per unknown) holds dF/dz."""
-
-    def fn(p):
-        so, ev = knee.recruit_and_evaluate(*args, p)
-        return replace(ev, recruitment=so)
-
+    that the Jacobian holds dF/dz (analytic, :meth:`FdkKnee.recruited_jacobian`, where
+    covered; else forward differences, one recruitment per unknown)."""
+    fn = knee.recruited(args)
     knee.counts["coupled_fallbacks"] += 1
     saved = dict(knee.jacobian), dict(knee.jacobian_force)
     new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False,

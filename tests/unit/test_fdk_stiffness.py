@@ -1,0 +1,241 @@
+"""The FDK residual's analytic Jacobian (cosim.msk.fdk.stiffness, #15): each part against
+central differences on its own (the cylinder wrap's length, the RNEA of the simple-joint chain
+with world-fixed loads, the muscles at held tension over their wraps, the ligaments, the
+inertia and ground reaction, the button's held wrench), then the whole ``dr/dz`` at gait
+states, held and free patella, and the solver taking it where it took differences."""
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from cosim.msk.fdk.stiffness import SimpleChain, actuated_jacobians
+from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
+from cosim.msk.verification import (
+    PatellarSpring,
+    analytic_jacobian_states,
+    central_jacobian,
+)
+
+H = 1e-6  # central-difference step [rad, m]: truncation ~h^2, round-off ~1e-16 |f| / h
+
+
+def _central(fn, x, h=H):
+    """(out..., n) central differences of fn at x."""
+    cols = []
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = h
+        cols.append((np.asarray(fn(x + e)) - np.asarray(fn(x - e))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+@pytest.mark.parametrize("wrapped", [True, False])
+def test_cylinder_wrap_hessian_is_the_differences(wrapped):
+    """The gradient and Hessian of the wrapped length in its end points (6,) equal central
+    differences of :func:`cylinder_wrap`'s length and of the gradient (errors ~1e-9 of entries
+    up to ~11 /m: tolerance 1e-7 of the largest, >100x clear); a segment that misses the
+    cylinder gets the straight segment's."""
+    c = np.array([0.01, -0.02, 0.0])
+    a = np.array([0.1, 0.2, 1.0]) / np.linalg.norm([0.1, 0.2, 1.0])
+    radius = 0.02 if wrapped else 0.002
+    side = np.array([1.0, -1.0, 0.0])
+    x = np.r_[0.06, 0.05, 0.01, -0.05, -0.06, 0.04]
+    w, g, h = cylinder_wrap_hessian(x[:3], x[3:], c, a, radius, side)
+    assert w.active is wrapped
+
+    def length(y):
+        return cylinder_wrap(y[:3], y[3:], c, a, radius, side).length_m
+
+    np.testing.assert_allclose(g, _central(length, x), rtol=0, atol=1e-8)
+    fd = _central(lambda y: cylinder_wrap_hessian(y[:3], y[3:], c, a, radius, side)[1], x)
+    np.testing.assert_allclose(h, h.T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(h, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
+
+
+def test_simple_chain_rnea_and_world_fixed_derivative():
+    """The simple-joint, depth-first chain has the model's RNEA (1e-12 N m); its ``dtau/dq``
+    over the tibiofemoral and patellofemoral coordinates, with the frame's ground reaction
+    fixed in the world, equals central differences of the model's RNEA with the reaction
+    re-expressed in the moved frames on every row (1e-7 of the largest entry; measured
+    ~1e-10): the ankle's rows and the tibiofemoral x patellofemoral entries (zero) included."""
+    knee, states = analytic_jacobian_states(frames=(4,), free=True)
+    (q_frame, v, a, grf), z, _ = states[0]
+    lm = knee.lm
+    model, data = lm.model, lm.model.createData()
+    chain = SimpleChain(model)
+    q, _ = knee._state(q_frame, z)
+    pin.forwardKinematics(model, data, q)
+    loads = grf(data)
+    assert np.abs(loads).max() > 100.0  # a stance frame: the reaction loads the foot
+
+    def tau(qq):
+        pin.forwardKinematics(model, data, qq)
+        return pin.rnea(model, data, qq, v, a, [pin.Force(w[:3], w[3:]) for w in grf(data)])
+
+    cols = np.r_[lm.tibiofemoral, lm.patellofemoral]
+    tau0, dtau = chain.rnea_derivative(q, v, a, loads, cols)
+    np.testing.assert_allclose(tau0, tau(q), rtol=0, atol=1e-12 * np.abs(tau0).max())
+    fd = np.zeros((lm.nq, len(cols)))
+    for j, k in enumerate(cols):
+        e = np.zeros(lm.nq)
+        e[k] = H
+        fd[:, j] = (tau(q + e) - tau(q - e)) / (2 * H)
+    np.testing.assert_allclose(dtau, fd, rtol=0, atol=1e-7 * np.abs(fd).max())
+    np.testing.assert_array_equal(dtau[np.ix_(lm.tibiofemoral, range(6, 12))], 0.0)
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_actuated_rows_derivatives(free):
+    """``actuated_jacobians``: the z-derivatives of the recruitment problem's ``tau`` (k,) and
+    moment arms (k, m) (:meth:`FdkKnee.linearise`), the mixed Hessians of the paths in the
+    actuated coordinates and ``z``, equal central differences over all state coordinates at a
+    stance and a swing state (the gastrocnemii wrapping at 0), to 1e-6 of their largest
+    entries (measured ~5e-10 and ~2e-10)."""
+    knee, states = analytic_jacobian_states(frames=(0, 14), free=free)
+    for args, z, force in states:
+        knee.evaluate(*args, z, force)
+        d_tau, d_arms = actuated_jacobians(knee, *args, z)
+        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
+               for e in H * np.eye(len(z))]
+        fd_tau = np.stack([(p.tau - m.tau) / (2 * H) for p, m in lin], axis=-1)
+        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / (2 * H) for p, m in lin], axis=-1)
+        assert np.abs(fd_arms).max() > 0.5
+        np.testing.assert_allclose(d_tau, fd_tau, rtol=0, atol=1e-6 * np.abs(fd_tau).max())
+        np.testing.assert_allclose(d_arms, fd_arms, rtol=0, atol=1e-6 * np.abs(fd_arms).max())
+
+
+def _part(knee, states, change, free=False):
+    """Largest error of the analytic Jacobian's share of one part, relative to the part's
+    largest entry, over the states: ``change(args, z, force)`` gives the two (args, force)
+    whose residuals differ by the part."""
+    worst = 0.0
+    for args, z, force in states:
+        (a1, f1), (a0, f0) = change(args, z, force)
+        knee.evaluate(*a1, z, f1)
+        ana = knee.analytic_jacobian(*a1, z, f1) - knee.analytic_jacobian(*a0, z, f0)
+        fd = central_jacobian(knee, a1, z, f1) - central_jacobian(knee, a0, z, f0)
+        assert np.abs(fd).max() > 1.0
+        worst = max(worst, float(np.abs(ana - fd).max() / np.abs(fd).max()))
+    return worst
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_muscles_at_held_tension_over_their_wraps(free):
+    """The muscles' share, ``sum F d2L/dz2`` (the residual is linear in the held tensions: the
+    difference of two tensions' residuals), with every muscle at 20 % of its strength, at the
+    frames where the gastrocnemii wrap the femoral cylinders (0, 9) and where they do not (4):
+    1e-6 of the share's largest entry (measured ~1e-9)."""
+    knee, states = analytic_jacobian_states(frames=(0, 4, 9), free=free)
+    f = 0.2 * knee.lm.max_force_N
+    assert _part(knee, states, lambda args, z, force: ((args, f), (args, None))) < 1e-6
+
+
+def test_ligament_stiffness():
+    """The ligaments' share, ``sum F d2l/dz2 + dF/dl dl/dz dl/dz^T`` (the residual less that of
+    bundles of zero stiffness): 1e-6 of its largest entry (measured ~1e-10)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14))
+    stiff = knee.ligaments
+    slack = replace(stiff, ligaments=stiff.ligaments.scaled_stiffness(0.0))
+    worst = 0.0
+    for args, z, force in states:
+        jac, fd = [], []
+        for placed in (stiff, slack):
+            knee.ligaments = placed
+            knee.evaluate(*args, z, force)
+            jac.append(knee.analytic_jacobian(*args, z, force))
+            fd.append(central_jacobian(knee, args, z, force))
+        knee.ligaments = stiff
+        share = fd[0] - fd[1]
+        assert np.abs(share).max() > 100.0
+        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
+    assert worst < 1e-6
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_inertia_and_ground_reaction(free):
+    """The share of the prescribed motion's inertia and the ground reaction (the residual
+    with the frame's ``v, a`` and reaction less the one at rest without it; gravity stays in
+    both): 1e-6 of its largest entry at a stance and a swing frame (measured ~1e-9)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
+    none = np.zeros((knee.lm.model.njoints, 6))
+
+    def change(args, z, force):
+        q, v, a, _ = args
+        return (args, force), ((q, 0 * v, 0 * a, lambda data: none), force)
+
+    assert _part(knee, states, change) < 1e-6
+
+
+def test_button_wrench_held_while_the_patella_moves():
+    """With a free patella the button's share of ``dr/dz``, ``-A^T K A - (dA/dz)^T w`` (the
+    residual with the spring less that with a spring of no stiffness): 1e-6 of its largest
+    entry (measured ~1e-10); the spring is far from rest, so ``w`` is not small."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=True)
+    spring = knee.patellofemoral
+    worst = 0.0
+    for args, z, force in states:
+        jac, fd = [], []
+        for pf in (spring, PatellarSpring(spring.x_b, spring.y0, k=0.0)):
+            knee.patellofemoral = pf
+            knee._pf_results.clear()
+            knee._pf_parts.clear()
+            knee.evaluate(*args, z, force)
+            jac.append(knee.analytic_jacobian(*args, z, force))
+            fd.append(central_jacobian(knee, args, z, force))
+        knee.patellofemoral = spring
+        share = fd[0] - fd[1]
+        assert np.abs(share).max() > 10.0
+        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
+    assert worst < 1e-6
+
+
+def test_solver_takes_the_analytic_jacobian():
+    """A frame solved cold takes the analytic Jacobian where it differenced one: no
+    differenced Jacobian, at least one analytic, the frame converged."""
+    from cosim.msk.fdk.solver import solve_frame
+
+    knee, states = analytic_jacobian_states(frames=(4,))
+    args, z, _ = states[0]
+    fr = solve_frame(knee, *args, z)
+    assert fr.converged
+    assert knee.counts["differenced_jacobians"] == 0
+    assert knee.counts["analytic_jacobians"] >= 1
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_recruited_jacobian_holds_the_recruitment_sensitivity(free):
+    """The coupled fallback's ``dr/dz`` of ``r(z, F_SO(z))`` (:meth:`FdkKnee.recruited_jacobian`:
+    the held-tension Jacobian at the recruited tensions plus ``(dr/dF) dF_SO/dz``, the active
+    set held) equals central differences of the residual with the recruitment re-solved at
+    each state, at a stance and a swing state; the recruitment's share (the difference from
+    the held-tension Jacobian, entries up to 3e4) is checked to 1e-6 of its largest entry
+    (measured ~1e-8)."""
+    knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
+    var, rows = knee.block(None)
+    for args, z, _ in states:
+        fn = knee.recruited(args)
+        ev = fn(z)
+        jac = knee.recruited_jacobian(*args, z)
+        held = knee.analytic_jacobian(*args, z, ev.recruitment.force_N)
+        fd = np.stack([(fn(z + e).residual[rows] - fn(z - e).residual[rows]) / (2 * H)
+                       for e in H * np.eye(len(z))[var]], axis=-1)
+        share = fd - held
+        assert np.abs(share).max() > 10.0
+        np.testing.assert_allclose(jac - held, share, rtol=0, atol=1e-6 * np.abs(share).max())
+
+
+def test_coupled_fallback_takes_the_analytic_jacobian():
+    """The coupled fallback (``solver._coupled``) on a frame forms its Jacobians analytically:
+    none differenced, and its result meets the tolerance."""
+    from cosim.msk.fdk.settings import FdkFrameStatus
+    from cosim.msk.fdk.solver import _coupled
+
+    knee, states = analytic_jacobian_states(frames=(14,))
+    args, z, _ = states[0]
+    ev = knee.recruited(args)(z)
+    out = _coupled(knee, args, z, ev, ev.recruitment, FdkFrameStatus.MAX_ITERATIONS)
+    assert knee.counts["differenced_jacobians"] == 0
+    assert knee.counts["analytic_jacobians"] >= 1
+    assert out[-1] is FdkFrameStatus.CONVERGED
