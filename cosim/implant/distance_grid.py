@@ -37,14 +37,20 @@ known to lie in the band with a kink goes straight to the exact distance.
 A query is evaluated exactly instead when a second difference of the exact normals of its 64
 nodes along a grid line exceeds ``max_normal_kink`` (about (h / R)² on a smooth field of radius
 R, the angle θ across a kink): there the field has a kink (a sharp edge of the component, the
-medial axis) that no smooth interpolant follows.
+medial axis, the sign flip behind an open patch's rim) that no smooth interpolant follows. A
+kink cell in the band stores, when classified, the faces that can be closest to any of its
+points: every point of the cell is within ``U = min_c |D_c| + √3 h`` of the surface (c its
+corners, the distance being 1-Lipschitz), so its closest face is within ``U + √3 h / 2`` of the
+cell centre (:meth:`~cosim.implant.proximity.MeshProximity.faces_within`); a query there is the
+exact distance over those faces alone (the true closest face, with no k-d tree query).
 
 Potential pitfalls: facet edges are small kinks; across one the interpolation error is about
 θ h / 8 (θ the dihedral angle): a few micrometres for the JW femur at h = 0.5 mm, more for coarse
 meshes (choose h near their edge length, or lower ``max_normal_kink``). Beyond the band the
 value is a bound, not the distance. The first queries in a new region pay for the exact
-evaluation of its blocks (a few ms per block of 512 nodes). The coefficients take 512 bytes
-per classified cell (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm).
+evaluation of its blocks (a few ms per block of 64 nodes). The coefficients take 512 bytes
+per classified smooth cell (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a
+kink cell 16 bytes plus 8 per stored face (tens to a hundred faces).
 """
 
 import numpy as np
@@ -128,10 +134,14 @@ class DistanceGrid:
         self._filled = np.zeros(tuple(n_blocks), dtype=bool)
         # per cell: 0 not classified, 1 smooth, 2 kink; + 2 when its corners prove |d| <= band
         self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)
-        # per smooth cell: 1 + its row in _coef (the tricubic coefficients), 0 before
+        # per smooth cell: 1 + its row in _coef (the tricubic coefficients); per kink cell in
+        # the band: 1 + its row in _kink_span (start, count of its faces in _kink_faces); 0 before
         self._slot = np.zeros(tuple(self.shape), dtype=np.int32)
         self._coef = np.empty((0, 64))
         self._n_coef = 0
+        self._kink_span = np.empty((0, 2), dtype=np.int64)
+        self._kink_faces = np.empty(0, dtype=np.int64)
+        self._n_kink = self._n_kink_faces = 0
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -225,19 +235,51 @@ class DistanceGrid:
             for axis in (1, 2, 3):
                 coef = _catmull_rom(coef, axis)
             self._store(new[smooth], coef.transpose(0, 3, 2, 1).reshape(-1, 64))
+            kink = ~smooth & core
+            if kink.any():
+                reach = np.abs(corners[kink]).reshape(kink.sum(), -1).min(axis=1) \
+                    + 1.5 * np.sqrt(3.0) * self.spacing
+                self._store_kink_faces(new[kink], reach)
             state = self._cell_state.ravel()[flat]
         return (state == 1) | (state == 3)
 
     def _store(self, cells: NDArray[np.int64], coef: Array) -> None:
         """Append the (m, 64) coefficients of the m cells (flat lower-corner node indices)."""
         end = self._n_coef + len(cells)
-        if end > len(self._coef):
-            grown = np.empty((max(end, 2 * len(self._coef), 4096), 64))
-            grown[:self._n_coef] = self._coef[:self._n_coef]
-            self._coef = grown
+        self._coef = _grown(self._coef, self._n_coef, end)
         self._coef[self._n_coef:end] = coef
         self._slot.ravel()[cells] = np.arange(self._n_coef + 1, end + 1)
         self._n_coef = end
+
+    def _store_kink_faces(self, cells: NDArray[np.int64], reach: Array) -> None:
+        """Store the faces that can be closest to a point of each of the m kink cells (flat
+        lower-corner node indices): those within ``reach`` (m,) of the cell centre, where
+        ``reach`` = min |corner value| + √3 h (a bound of the distance anywhere in the cell:
+        the 1-Lipschitz distance grows by at most the cell diagonal from a corner) + √3 h / 2
+        (the centre's distance from any point of the cell) [m]."""
+        node = np.stack(np.unravel_index(cells, tuple(self.shape)), axis=1)
+        centre = self.origin + (node + 0.5) * self.spacing
+        start, faces = self.exact.faces_within(centre, reach * (1 + 1e-9))
+        end, f_end = self._n_kink + len(cells), self._n_kink_faces + len(faces)
+        self._kink_span = _grown(self._kink_span, self._n_kink, end)
+        self._kink_faces = _grown(self._kink_faces, self._n_kink_faces, f_end)
+        self._kink_span[self._n_kink:end] = np.stack(
+            [self._n_kink_faces + start[:-1], np.diff(start)], axis=1)
+        self._kink_faces[self._n_kink_faces:f_end] = faces
+        self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
+        self._n_kink, self._n_kink_faces = end, f_end
+
+    def _kink_candidates(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
+        """(n, c) the stored faces of n kink cells of the band (flat lower-corner indices),
+        each row padded with its last face (a repeated face does not change the closest)."""
+        start, count = self._kink_span[self._slot.ravel()[flat] - 1].T
+        pad = np.minimum(np.arange(count.max()), count[:, None] - 1)
+        return self._kink_faces[start[:, None] + pad]
+
+    def _exact_in_kinks(self, p: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
+        """The exact signed distance and normal at (n, 3) points in kink cells of the band
+        (flat lower-corner indices), over each cell's stored faces."""
+        return self.exact.signed_distance(p, self._kink_candidates(flat))
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
@@ -261,7 +303,7 @@ class DistanceGrid:
         kink = state == 4  # a kink whose corners prove |d| <= band: what _general gives too
         if kink.any():
             k = np.flatnonzero(kink)
-            d[k], normal[k] = self.exact.signed_distance(p[k])
+            d[k], normal[k] = self._exact_in_kinks(p[k], cells[k])
         rest = np.flatnonzero(~ready & ~kink)
         if len(rest):
             d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
@@ -301,6 +343,10 @@ class DistanceGrid:
             d[s], normal[s] = self._interpolate(flat[smooth], g[s] - c[smooth])
             inside[idx[~smooth]] = False
         exact = ~(far | inside)
+        kink = exact & in_grid & (self._cell_state.ravel()[cells] == 4)
+        if kink.any():
+            d[kink], normal[kink] = self._exact_in_kinks(p[kink], cells[kink])
+        exact &= ~kink
         if exact.any():
             d[exact], normal[exact] = self.exact.signed_distance(p[exact])
         return d, normal
@@ -313,6 +359,16 @@ class DistanceGrid:
         d, grad = _tricubic(np.ascontiguousarray(coef.T), t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
+
+
+def _grown(a: NDArray, used: int, end: int) -> NDArray:
+    """``a`` (rows ``:used`` in use) with room for ``end`` rows: itself, or a copy of at least
+    twice its length."""
+    if end <= len(a):
+        return a
+    grown = np.empty((max(end, 2 * len(a), 4096), *a.shape[1:]), dtype=a.dtype)
+    grown[:used] = a[:used]
+    return grown
 
 
 def signed_distance_naive(exact: MeshProximity, points: ArrayLike, chunk: int = 16) -> Array:

@@ -17,7 +17,9 @@ Potential pitfalls: the candidate set contains the closest face when one of its 
 the k nearest — reliable near the surface (distances up to a few edge lengths), where contact is
 evaluated; far from the surface a near-closest face may be returned (error below the sample
 spacing). Raise ``k`` for very irregular meshes. :func:`closest_points_naive` (all
-faces) is the reference the fast path is tested against.
+faces) is the reference the fast path is tested against. Where the faces that can be closest
+are known (:meth:`MeshProximity.faces_within` of a ball holding the point's closest point),
+passing them as the candidates gives the exact closest point with no tree query.
 """
 
 from dataclasses import dataclass
@@ -182,12 +184,53 @@ class MeshProximity:
         _, near = tree.query(points, k=k)
         return owner[np.reshape(near, (len(points), -1))]
 
-    def closest(self, points: ArrayLike) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    @cached_property
+    def _face_spheres(self) -> tuple[cKDTree, float]:
+        """Tree over the face centroids and the largest distance of a vertex from its face's
+        centroid [m] (every face lies in the ball of that radius about its centroid)."""
+        p = self.vertices[self.faces]
+        centroid = p.mean(axis=1)
+        reach = float(np.linalg.norm(p - centroid[:, None], axis=2).max())
+        return cKDTree(centroid), reach
+
+    def faces_within(self, centres: ArrayLike, radii: ArrayLike
+                     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Every face whose distance from centre i is at most ``radii[i]``, exactly: the faces
+        of the centroid balls that reach the sphere (k-d tree), kept where the closest point
+        on the triangle is within the radius.
+
+        Parameters
+        ----------
+        centres : (m, 3) [m]; radii : (m,) [m].
+
+        Returns
+        -------
+        start : (m + 1,) offsets into ``faces`` of each centre's faces; faces : their indices,
+        ascending per centre.
+        """
+        c = np.asarray(centres, dtype=float).reshape(-1, 3)
+        r = np.asarray(radii, dtype=float).reshape(-1)
+        tree, reach = self._face_spheres
+        balls = tree.query_ball_point(c, r + reach, return_sorted=True)
+        count = np.array([len(b) for b in balls], dtype=np.int64)
+        face = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls] + [
+            np.zeros(0, dtype=np.int64)])
+        owner = np.repeat(np.arange(len(c)), count)
+        tri = self.vertices[self.faces[face]]
+        q, _ = closest_on_triangles(c[owner], tri[:, 0], tri[:, 1], tri[:, 2])
+        keep = np.einsum("ij,ij->i", q - c[owner], q - c[owner]) <= r[owner] ** 2
+        return np.r_[0, np.cumsum(np.bincount(owner[keep], minlength=len(c)))], face[keep]
+
+    def closest(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
+                ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Closest mesh points, distances, signs and faces.
 
         Parameters
         ----------
         points : (n, 3) [m].
+        candidates : (n, c) faces examined per point (a face may repeat); default
+            :meth:`candidates`. Exact when they include every face that can be closest
+            (e.g. from :meth:`faces_within`).
 
         Returns
         -------
@@ -195,7 +238,7 @@ class MeshProximity:
         pseudo_normal : (n, 3) unit pseudo-normal of the closest feature; face : (n,) face index.
         """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        cand = self.candidates(p)
+        cand = self.candidates(p) if candidates is None else candidates
         tri = self.vertices[self.faces[cand]]  # (n, c, 3, 3)
         q, region = closest_on_triangles(p[:, None, :], tri[..., 0, :], tri[..., 1, :],
                                          tri[..., 2, :])
@@ -214,11 +257,12 @@ class MeshProximity:
             normal[sel] = self._edge_normals[face[sel], edge]
         return closest, np.sqrt(dist2[rows, best]), normal, face
 
-    def signed_distance(self, points: ArrayLike) -> tuple[NDArray, NDArray]:
+    def signed_distance(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
+                        ) -> tuple[NDArray, NDArray]:
         """(n,) signed distance (> 0 on the side the normals point to) [m] and (n, 3) unit
-        outward normal at the closest point."""
+        outward normal at the closest point (``candidates`` as in :meth:`closest`)."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        closest, dist, pseudo, _ = self.closest(p)
+        closest, dist, pseudo, _ = self.closest(p, candidates)
         offset = p - closest
         sign = np.where(np.einsum("ij,ij->i", offset, pseudo) < 0, -1.0, 1.0)
         d = sign * dist

@@ -12,7 +12,7 @@ from cosim.implant.distance_grid import (
     signed_distance_naive,
 )
 from cosim.implant.mesh_femur import MeshFemur
-from cosim.implant.proximity import MeshProximity
+from cosim.implant.proximity import MeshProximity, closest_on_triangles
 
 TOL = 5e-6  # [m] the grid's accuracy target inside the band
 
@@ -21,6 +21,21 @@ TOL = 5e-6  # [m] the grid's accuracy target inside the band
 def femur():
     mesh = build_implant(DESIGNS["cr_conforming"], element_size=1e-3).femoral.to_mesh(1e-3)
     return MeshProximity(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
+@pytest.fixture(scope="module")
+def patch(femur):
+    """The distal third of the parametric femur's mesh: an open surface patch, like the DM
+    femur's contact surface, whose signed distance flips sign behind its rim."""
+    centroid = femur.vertices[femur.faces].mean(axis=1)
+    keep = centroid[:, 1] < np.quantile(centroid[:, 1], 0.35)
+    used, faces = np.unique(femur.faces[keep], return_inverse=True)
+    return MeshProximity(femur.vertices[used], faces.reshape(-1, 3))
+
+
+def _all_faces(proximity, n):
+    """(n, m) every face of the mesh as the candidates of n points: the exact distance."""
+    return np.broadcast_to(np.arange(len(proximity.faces)), (n, len(proximity.faces)))
 
 
 def _near_points(proximity, n, spread, seed=0):
@@ -141,7 +156,8 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     d_general, n_general = grid._general(p, g, cell, in_grid, cells)
     assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
     kink = state == 4
-    assert np.array_equal(d[kink], femur.signed_distance(p[kink])[0])
+    every = _all_faces(femur, kink.sum())
+    assert np.array_equal(d[kink], femur.signed_distance(p[kink], every)[0])
 
 
 def test_mesh_femur_uses_the_grid_and_mirrors_it(femur):
@@ -177,3 +193,46 @@ def test_jw_femur_grid_within_5_um_at_the_insert_nodes(shared_file):
     d, _ = femoral.signed_distance(p[near])
     assert near.sum() > 500
     assert np.abs(d - exact[near]).max() < TOL
+
+
+def test_faces_within_is_the_brute_force_selection(femur):
+    """``faces_within`` gives, per centre, exactly the faces whose closest point is within the
+    radius, ascending: the brute-force selection over every face."""
+    rng = np.random.default_rng(7)
+    centres = _near_points(femur, 40, 3e-3, seed=7)
+    radii = rng.uniform(0.2e-3, 3e-3, 40)
+    start, faces = femur.faces_within(centres, radii)
+    tri = femur.vertices[femur.faces]
+    for i, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        q, _ = closest_on_triangles(c, tri[:, 0], tri[:, 1], tri[:, 2])
+        inside = np.flatnonzero(np.linalg.norm(q - c, axis=1) <= r)
+        assert np.array_equal(faces[start[i]:start[i + 1]], inside)
+    assert (np.diff(start) == 0).any() and np.diff(start).max() > 20  # none and many
+
+
+def test_kink_cells_behind_an_open_patch_get_the_exact_distance(patch):
+    """Behind the rim of an open patch the signed distance flips sign, so the cells there are
+    kinks, evaluated exactly over the faces stored per cell (every face within the cell's
+    distance bound plus half its diagonal of its centre). That is the exact distance: at the
+    queried points bit for bit the distance over every face (values and normals), and at
+    random points anywhere in each kink cell the nearest stored face is as near as the nearest
+    of all faces."""
+    rng = np.random.default_rng(8)
+    p = patch.vertices[rng.choice(len(patch.vertices), 800)] + rng.uniform(-1.5e-3, 1.5e-3,
+                                                                           (800, 3))
+    grid = DistanceGrid(patch, spacing=0.5e-3)
+    grid.signed_distance(p)  # fills and classifies the cells
+    d, n = grid.signed_distance(p)
+    cell = np.floor((p - grid.origin) / grid.spacing).astype(np.int64)
+    kink = grid._cell_state.ravel()[cell @ grid._strides] == 4
+    assert kink.sum() >= 30 and (d[kink] < -0.5e-3).any() and (d[kink] > 0.5e-3).any()
+    d_all, n_all = patch.signed_distance(p[kink], _all_faces(patch, kink.sum()))
+    assert np.array_equal(d[kink], d_all) and np.array_equal(n[kink], n_all)
+    assert np.abs(d[kink] - signed_distance_naive(patch, p[kink])).max() < 1e-15
+    cells = np.unique(cell[kink], axis=0)
+    q = (cells[:, None] + rng.random((len(cells), 8, 3))).reshape(-1, 3)
+    q = grid.origin + q * grid.spacing
+    flat = np.repeat(cells @ grid._strides, 8)
+    _, dist_stored, _, _ = patch.closest(q, grid._kink_candidates(flat))
+    _, dist_all, _, _ = patch.closest(q, _all_faces(patch, len(q)))
+    assert np.array_equal(dist_stored, dist_all)
