@@ -37,12 +37,17 @@ known to lie in the band with a kink goes straight to the exact distance.
 A query is evaluated exactly instead when a second difference of the exact normals of its 64
 nodes along a grid line exceeds ``max_normal_kink`` (about (h / R)² on a smooth field of radius
 R, the angle θ across a kink): there the field has a kink (a sharp edge of the component, the
-medial axis, the sign flip behind an open patch's rim) that no smooth interpolant follows. A
-kink cell in the band stores, when classified, the faces that can be closest to any of its
-points: every point of the cell is within ``U = min_c |D_c| + √3 h`` of the surface (c its
-corners, the distance being 1-Lipschitz), so its closest face is within ``U + √3 h / 2`` of the
-cell centre (:meth:`~cosim.implant.proximity.MeshProximity.faces_within`); a query there is the
-exact distance over those faces alone (the true closest face, with no k-d tree query).
+medial axis, the sign flip behind an open patch's rim) that no smooth interpolant follows at
+spacing h. A kink cell in the band is refined: its SUB³ sub-cells (spacing h / SUB) are
+classified as they are reached, from the exact values and normals of their own 64 sub-nodes
+(filled on first use), by the same test with ``max_sub_kink``; a smooth sub-cell is
+interpolated as a cell is, and only a query in a sub-cell that fails the test (the kink itself,
+within about 2 h / SUB) is evaluated exactly. For that, the kink cell stores, when classified,
+the faces that can be closest to any of its points: every point of the cell is within
+``U = min_c |D_c| + √3 h`` of the surface (c its corners, the distance being 1-Lipschitz), so
+its closest face is within ``U + √3 h / 2`` of the cell centre
+(:meth:`~cosim.implant.proximity.MeshProximity.faces_within`); the exact distance is taken over
+those faces alone (the true closest face, with no k-d tree query).
 
 Potential pitfalls: facet edges are small kinks; across one the interpolation error is about
 θ h / 8 (θ the dihedral angle): a few micrometres for the JW femur at h = 0.5 mm, more for coarse
@@ -50,7 +55,10 @@ meshes (choose h near their edge length, or lower ``max_normal_kink``). Beyond t
 value is a bound, not the distance. The first queries in a new region pay for the exact
 evaluation of its blocks (a few ms per block of 64 nodes). The coefficients take 512 bytes
 per classified smooth cell (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a
-kink cell 16 bytes plus 8 per stored face (tens to a hundred faces).
+kink cell in the band about 30 kB (its sub-nodes' block, 8 bytes per stored face) plus 512
+bytes per smooth sub-cell. Across a sub-cell's stencil a kink of angle θ costs about
+θ h / (8 SUB) of accuracy, so ``max_sub_kink`` bounds the sub-grid's error as
+``max_normal_kink`` bounds the grid's.
 """
 
 import numpy as np
@@ -62,10 +70,14 @@ __all__ = ["DistanceGrid", "signed_distance_naive"]
 
 BLOCK = 4
 COARSE = 4  # the far-field level has every COARSE-th node
+SUB = 8  # a kink cell in the band is refined SUB times per axis
+_SUB_SIDE = SUB + 3  # sub-nodes per axis of a kink cell's block, -1 .. SUB + 1
+_SUB_STRIDES = np.array([_SUB_SIDE * _SUB_SIDE, _SUB_SIDE, 1])
 _STENCIL = np.arange(-1, 3)
 _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
 _OFFSETS = np.stack(np.meshgrid(_STENCIL, _STENCIL, _STENCIL, indexing="ij"), -1).reshape(-1, 3)
+_SUB_CELLS = np.array(list(np.ndindex(SUB, SUB, SUB)))  # a kink cell's sub-cells, row-major
 Array = NDArray[np.float64]
 
 
@@ -114,15 +126,18 @@ class DistanceGrid:
     max_normal_kink : largest second difference of the node normals along a grid line of a
         query's 64 nodes for which the interpolation is used: a smooth field has about
         (h / R)², a kink of angle θ between two nodes about θ [-].
+    max_sub_kink : the same for the 64 sub-nodes of a sub-cell of a kink cell [-].
     """
 
     def __init__(self, exact: MeshProximity, spacing: float = 0.4e-3, band: float = 2e-3,
-                 pad: float = 5e-3, max_normal_kink: float = 0.6):
-        if spacing <= 0 or band <= 0 or pad < band or max_normal_kink <= 0:
-            raise ValueError("spacing, band and max_normal_kink must be positive, pad >= band")
+                 pad: float = 5e-3, max_normal_kink: float = 0.6, max_sub_kink: float = 0.5):
+        if spacing <= 0 or band <= 0 or pad < band or max_normal_kink <= 0 or max_sub_kink <= 0:
+            raise ValueError("spacing, band, max_normal_kink and max_sub_kink must be positive, "
+                             "pad >= band")
         self.exact = exact
         self.spacing = float(spacing)
         self.max_normal_kink = float(max_normal_kink)
+        self.max_sub_kink = float(max_sub_kink)
         lo = exact.vertices.min(axis=0) - pad - 2 * spacing
         hi = exact.vertices.max(axis=0) + pad + 2 * spacing
         n_blocks = np.ceil((hi - lo) / (spacing * BLOCK)).astype(np.int64)
@@ -139,9 +154,18 @@ class DistanceGrid:
         self._slot = np.zeros(tuple(self.shape), dtype=np.int32)
         self._coef = np.empty((0, 64))
         self._n_coef = 0
-        self._kink_span = np.empty((0, 2), dtype=np.int64)
+        self._kink_span = np.empty((0, 3), dtype=np.int64)  # + the cell's flat index
         self._kink_faces = np.empty(0, dtype=np.int64)
         self._n_kink = self._n_kink_faces = 0
+        # per kink cell (its row): the exact values and normals of its block of sub-nodes
+        # (spacing h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not
+        # classified, -1 a kink, else 1 + its row in _sub_coef
+        self._sub_values = np.empty((0, _SUB_SIDE**3))
+        self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float32)
+        self._sub_filled = np.empty((0, _SUB_SIDE**3), dtype=bool)
+        self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
+        self._sub_coef = np.empty((0, 64))
+        self._n_sub_coef = 0
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -263,8 +287,10 @@ class DistanceGrid:
         end, f_end = self._n_kink + len(cells), self._n_kink_faces + len(faces)
         self._kink_span = _grown(self._kink_span, self._n_kink, end)
         self._kink_faces = _grown(self._kink_faces, self._n_kink_faces, f_end)
+        for name in ("_sub_values", "_sub_normals", "_sub_filled", "_sub_slot"):
+            setattr(self, name, _grown(getattr(self, name), self._n_kink, end, least=64))
         self._kink_span[self._n_kink:end] = np.stack(
-            [self._n_kink_faces + start[:-1], np.diff(start)], axis=1)
+            [self._n_kink_faces + start[:-1], np.diff(start), cells], axis=1)
         self._kink_faces[self._n_kink_faces:f_end] = faces
         self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
         self._n_kink, self._n_kink_faces = end, f_end
@@ -272,14 +298,67 @@ class DistanceGrid:
     def _kink_candidates(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
         """(n, c) the stored faces of n kink cells of the band (flat lower-corner indices),
         each row padded with its last face (a repeated face does not change the closest)."""
-        start, count = self._kink_span[self._slot.ravel()[flat] - 1].T
+        start, count, _ = self._kink_span[self._slot.ravel()[flat] - 1].T
         pad = np.minimum(np.arange(count.max()), count[:, None] - 1)
         return self._kink_faces[start[:, None] + pad]
 
-    def _exact_in_kinks(self, p: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
-        """The exact signed distance and normal at (n, 3) points in kink cells of the band
-        (flat lower-corner indices), over each cell's stored faces."""
-        return self.exact.signed_distance(p, self._kink_candidates(flat))
+    def _in_kinks(self, p: Array, t: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
+        """Signed distance and normal at (n, 3) points in kink cells of the band (flat
+        lower-corner indices, (n, 3) offsets t in the cell): the cubic convolution of the
+        cell's sub-grid (spacing h / SUB) in sub-cells that pass the kink test, else the
+        exact distance over the cell's stored faces."""
+        row = self._slot.ravel()[flat] - 1
+        u = t * SUB
+        sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
+        key = row * SUB**3 + sub @ np.array([SUB * SUB, SUB, 1])
+        slot = self._sub_slot.ravel()[key]
+        if (slot == 0).any():
+            self._classify_sub_cells(np.unique(key[slot == 0]))
+            slot = self._sub_slot.ravel()[key]
+        smooth = slot > 0
+        if smooth.all():
+            return self._interpolate_rows(self._sub_coef, slot - 1, u - sub)
+        d = np.empty(len(p))
+        normal = np.empty((len(p), 3))
+        s, e = np.flatnonzero(smooth), np.flatnonzero(~smooth)
+        if len(s):
+            d[s], normal[s] = self._interpolate_rows(self._sub_coef, slot[s] - 1, u[s] - sub[s])
+        d[e], normal[e] = self.exact.signed_distance(p[e], self._kink_candidates(flat[e]))
+        return d, normal
+
+    def _classify_sub_cells(self, keys: NDArray[np.int64]) -> None:
+        """Classify the sub-cells ``row * SUB³ + sub`` of kink cells: fill their 64 sub-nodes
+        exactly (as the grid's nodes: the same point always gets the same value), apply the
+        kink test, and store the coefficients of the smooth ones."""
+        row, sub = np.divmod(keys, SUB**3)
+        local = _SUB_CELLS[sub][:, None, :] + _OFFSETS[None] + 1  # (m, 64, 3) in the block
+        node = row[:, None] * _SUB_SIDE**3 + local @ _SUB_STRIDES  # into _sub_values.ravel()
+        need = np.unique(node[~self._sub_filled.ravel()[node]])
+        if len(need):
+            r, b = np.divmod(need, _SUB_SIDE**3)
+            corner = np.stack(np.unravel_index(self._kink_span[r, 2], tuple(self.shape)), 1)
+            block = np.stack(np.unravel_index(b, (_SUB_SIDE,) * 3), 1)
+            index = corner * SUB + block - 1  # on the sub-grid: one value per point
+            d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
+            self._sub_values.ravel()[need] = d
+            self._sub_normals.reshape(-1, 3)[need] = n
+            self._sub_filled.ravel()[need] = True
+        nrm = self._sub_normals.reshape(-1, 3)[node].reshape(-1, 4, 4, 4, 3)
+        kink = np.zeros(len(keys))
+        for axis in (1, 2, 3):
+            second = np.diff(nrm, n=2, axis=axis)
+            kink = np.maximum(kink, np.abs(second).reshape(len(keys), -1).max(axis=1))
+        smooth = kink <= self.max_sub_kink
+        coef = self._sub_values.ravel()[node[smooth]].reshape(-1, 4, 4, 4)
+        for axis in (1, 2, 3):
+            coef = _catmull_rom(coef, axis)
+        end = self._n_sub_coef + int(smooth.sum())
+        self._sub_coef = _grown(self._sub_coef, self._n_sub_coef, end)
+        self._sub_coef[self._n_sub_coef:end] = coef.transpose(0, 3, 2, 1).reshape(-1, 64)
+        slot = np.full(len(keys), -1, dtype=np.int32)
+        slot[smooth] = np.arange(self._n_sub_coef + 1, end + 1)
+        self._sub_slot.ravel()[keys] = slot
+        self._n_sub_coef = end
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
@@ -303,7 +382,7 @@ class DistanceGrid:
         kink = state == 4  # a kink whose corners prove |d| <= band: what _general gives too
         if kink.any():
             k = np.flatnonzero(kink)
-            d[k], normal[k] = self._exact_in_kinks(p[k], cells[k])
+            d[k], normal[k] = self._in_kinks(p[k], g[k] - cell[k], cells[k])
         rest = np.flatnonzero(~ready & ~kink)
         if len(rest):
             d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
@@ -345,7 +424,8 @@ class DistanceGrid:
         exact = ~(far | inside)
         kink = exact & in_grid & (self._cell_state.ravel()[cells] == 4)
         if kink.any():
-            d[kink], normal[kink] = self._exact_in_kinks(p[kink], cells[kink])
+            d[kink], normal[kink] = self._in_kinks(p[kink], g[kink] - cell[kink],
+                                                   cells[kink])
         exact &= ~kink
         if exact.any():
             d[exact], normal[exact] = self.exact.signed_distance(p[exact])
@@ -355,18 +435,25 @@ class DistanceGrid:
         """Cubic convolution of the 64 nodes around each point (flat lower-corner index of a
         smooth cell, (n, 3) offset in it): the cell's tricubic polynomial and its normalised
         gradient."""
-        coef = self._coef[self._slot.ravel()[flat] - 1]  # one gathered row per point
+        return self._interpolate_rows(self._coef, self._slot.ravel()[flat] - 1, t)
+
+    @staticmethod
+    def _interpolate_rows(table: Array, rows: NDArray[np.int64], t: Array
+                          ) -> tuple[Array, Array]:
+        """Value and unit gradient of the tricubic polynomials in ``rows`` of ``table``
+        (m, 64) at the (n, 3) cell offsets t."""
+        coef = table[rows]  # one gathered row per point
         d, grad = _tricubic(np.ascontiguousarray(coef.T), t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
 
 
-def _grown(a: NDArray, used: int, end: int) -> NDArray:
+def _grown(a: NDArray, used: int, end: int, least: int = 4096) -> NDArray:
     """``a`` (rows ``:used`` in use) with room for ``end`` rows: itself, or a copy of at least
-    twice its length."""
+    twice its length (and ``least`` rows), zero beyond ``used``."""
     if end <= len(a):
         return a
-    grown = np.empty((max(end, 2 * len(a), 4096), *a.shape[1:]), dtype=a.dtype)
+    grown = np.zeros((max(end, 2 * len(a), least), *a.shape[1:]), dtype=a.dtype)
     grown[:used] = a[:used]
     return grown
 

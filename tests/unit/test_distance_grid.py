@@ -6,6 +6,7 @@ import pytest
 from cosim.core.frames import pose_matrix, transform_points
 from cosim.implant import DESIGNS, build_implant, load_implant
 from cosim.implant.distance_grid import (
+    SUB,
     DistanceGrid,
     _catmull_rom,
     _tricubic,
@@ -157,7 +158,7 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
     kink = state == 4
     every = _all_faces(femur, kink.sum())
-    assert np.array_equal(d[kink], femur.signed_distance(p[kink], every)[0])
+    assert np.abs(d[kink] - femur.signed_distance(p[kink], every)[0]).max() < TOL
 
 
 def test_mesh_femur_uses_the_grid_and_mirrors_it(femur):
@@ -210,29 +211,42 @@ def test_faces_within_is_the_brute_force_selection(femur):
     assert (np.diff(start) == 0).any() and np.diff(start).max() > 20  # none and many
 
 
-def test_kink_cells_behind_an_open_patch_get_the_exact_distance(patch):
+def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distance(patch):
     """Behind the rim of an open patch the signed distance flips sign, so the cells there are
-    kinks, evaluated exactly over the faces stored per cell (every face within the cell's
-    distance bound plus half its diagonal of its centre). That is the exact distance: at the
-    queried points bit for bit the distance over every face (values and normals), and at
-    random points anywhere in each kink cell the nearest stored face is as near as the nearest
-    of all faces."""
+    kinks. A query in one is interpolated on the cell's sub-grid (spacing h / SUB) where the
+    sub-cell passes the kink test, within 5 µm of the exact distance over every face; in a
+    sub-cell that fails it, it is that exact distance bit for bit (values and normals), taken
+    over the faces stored for the cell, which reach the closest face anywhere in the cell (at
+    random points of 20 kink cells the nearest stored face is as near as the nearest of all).
+    The values do not depend on the order of the queries."""
     rng = np.random.default_rng(8)
     p = patch.vertices[rng.choice(len(patch.vertices), 800)] + rng.uniform(-1.5e-3, 1.5e-3,
                                                                            (800, 3))
     grid = DistanceGrid(patch, spacing=0.5e-3)
     grid.signed_distance(p)  # fills and classifies the cells
     d, n = grid.signed_distance(p)
-    cell = np.floor((p - grid.origin) / grid.spacing).astype(np.int64)
-    kink = grid._cell_state.ravel()[cell @ grid._strides] == 4
+    g = (p - grid.origin) / grid.spacing
+    cell = np.floor(g).astype(np.int64)
+    flat = cell @ grid._strides
+    kink = grid._cell_state.ravel()[flat] == 4
     assert kink.sum() >= 30 and (d[kink] < -0.5e-3).any() and (d[kink] > 0.5e-3).any()
     d_all, n_all = patch.signed_distance(p[kink], _all_faces(patch, kink.sum()))
-    assert np.array_equal(d[kink], d_all) and np.array_equal(n[kink], n_all)
-    assert np.abs(d[kink] - signed_distance_naive(patch, p[kink])).max() < 1e-15
-    cells = np.unique(cell[kink], axis=0)
-    q = (cells[:, None] + rng.random((len(cells), 8, 3))).reshape(-1, 3)
-    q = grid.origin + q * grid.spacing
-    flat = np.repeat(cells @ grid._strides, 8)
-    _, dist_stored, _, _ = patch.closest(q, grid._kink_candidates(flat))
+    assert np.abs(d[kink] - d_all).max() < TOL
+    sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
+    key = (grid._slot.ravel()[flat[kink]] - 1) * SUB**3 + sub @ [SUB * SUB, SUB, 1]
+    exact = grid._sub_slot.ravel()[key] < 0
+    assert exact.sum() >= 3 and (~exact).sum() >= 10  # both kinds of sub-cell are met
+    assert np.array_equal(d[kink][exact], d_all[exact])
+    assert np.array_equal(n[kink][exact], n_all[exact])
+    cells = np.unique(cell[kink], axis=0)[:20]
+    q = grid.origin + (cells[:, None] + rng.random((len(cells), 6, 3))).reshape(-1, 3) \
+        * grid.spacing
+    _, dist_stored, _, _ = patch.closest(q, grid._kink_candidates(np.repeat(
+        cells @ grid._strides, 6)))
     _, dist_all, _, _ = patch.closest(q, _all_faces(patch, len(q)))
     assert np.array_equal(dist_stored, dist_all)
+    other = DistanceGrid(patch, spacing=0.5e-3)
+    d_other = np.empty(len(p))
+    for chunk in np.array_split(rng.permutation(len(p)), 9):
+        d_other[chunk] = other.signed_distance(p[chunk])[0]
+    assert np.array_equal(d_other, d)
