@@ -159,13 +159,11 @@ class DistanceGrid:
         self._n_kink = self._n_kink_faces = 0
         # per kink cell (its row): the exact values and normals of its block of sub-nodes
         # (spacing h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not
-        # classified, -1 a kink, else 1 + its row in _sub_coef
+        # classified, -1 a kink, else 1 + its row in _coef
         self._sub_values = np.empty((0, _SUB_SIDE**3))
         self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float32)
         self._sub_filled = np.empty((0, _SUB_SIDE**3), dtype=bool)
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
-        self._sub_coef = np.empty((0, 64))
-        self._n_sub_coef = 0
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -269,11 +267,16 @@ class DistanceGrid:
 
     def _store(self, cells: NDArray[np.int64], coef: Array) -> None:
         """Append the (m, 64) coefficients of the m cells (flat lower-corner node indices)."""
-        end = self._n_coef + len(cells)
+        self._slot.ravel()[cells] = self._append_coef(coef)
+
+    def _append_coef(self, coef: Array) -> NDArray[np.int64]:
+        """Append (m, 64) tricubic coefficients to ``_coef``; their rows + 1."""
+        end = self._n_coef + len(coef)
         self._coef = _grown(self._coef, self._n_coef, end)
         self._coef[self._n_coef:end] = coef
-        self._slot.ravel()[cells] = np.arange(self._n_coef + 1, end + 1)
+        rows = np.arange(self._n_coef + 1, end + 1)
         self._n_coef = end
+        return rows
 
     def _store_kink_faces(self, cells: NDArray[np.int64], reach: Array) -> None:
         """Store the faces that can be closest to a point of each of the m kink cells (flat
@@ -302,29 +305,40 @@ class DistanceGrid:
         pad = np.minimum(np.arange(count.max()), count[:, None] - 1)
         return self._kink_faces[start[:, None] + pad]
 
+    def _sub_rows(self, t: Array, flat: NDArray[np.int64]
+                  ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
+        """For (n, 3) points at offsets t in kink cells of the band (flat lower-corner
+        indices): the ``_coef`` row of each one's sub-cell (classified here on first use), its
+        (n, 3) offset in that sub-cell, and whether the sub-cell is smooth (else the row is
+        meaningless and the point is evaluated exactly)."""
+        u = t * SUB
+        sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
+        key = (self._slot.ravel()[flat] - 1) * SUB**3 + sub @ np.array([SUB * SUB, SUB, 1])
+        slot = self._sub_slot.ravel()[key]
+        if (slot == 0).any():
+            self._classify_sub_cells(np.unique(key[slot == 0]))
+            slot = self._sub_slot.ravel()[key]
+        return slot - 1, u - sub, slot > 0
+
     def _in_kinks(self, p: Array, t: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
         """Signed distance and normal at (n, 3) points in kink cells of the band (flat
         lower-corner indices, (n, 3) offsets t in the cell): the cubic convolution of the
         cell's sub-grid (spacing h / SUB) in sub-cells that pass the kink test, else the
         exact distance over the cell's stored faces."""
-        row = self._slot.ravel()[flat] - 1
-        u = t * SUB
-        sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
-        key = row * SUB**3 + sub @ np.array([SUB * SUB, SUB, 1])
-        slot = self._sub_slot.ravel()[key]
-        if (slot == 0).any():
-            self._classify_sub_cells(np.unique(key[slot == 0]))
-            slot = self._sub_slot.ravel()[key]
-        smooth = slot > 0
-        if smooth.all():
-            return self._interpolate_rows(self._sub_coef, slot - 1, u - sub)
+        rows, t_sub, smooth = self._sub_rows(t, flat)
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))
         s, e = np.flatnonzero(smooth), np.flatnonzero(~smooth)
         if len(s):
-            d[s], normal[s] = self._interpolate_rows(self._sub_coef, slot[s] - 1, u[s] - sub[s])
-        d[e], normal[e] = self.exact.signed_distance(p[e], self._kink_candidates(flat[e]))
+            d[s], normal[s] = self._interpolate_rows(rows[s], t_sub[s])
+        if len(e):
+            d[e], normal[e] = self._exact_in_kinks(p[e], flat[e])
         return d, normal
+
+    def _exact_in_kinks(self, p: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
+        """The exact signed distance and normal at (n, 3) points in kink cells of the band,
+        over each cell's stored faces."""
+        return self.exact.signed_distance(p, self._kink_candidates(flat))
 
     def _classify_sub_cells(self, keys: NDArray[np.int64]) -> None:
         """Classify the sub-cells ``row * SUB³ + sub`` of kink cells: fill their 64 sub-nodes
@@ -352,13 +366,9 @@ class DistanceGrid:
         coef = self._sub_values.ravel()[node[smooth]].reshape(-1, 4, 4, 4)
         for axis in (1, 2, 3):
             coef = _catmull_rom(coef, axis)
-        end = self._n_sub_coef + int(smooth.sum())
-        self._sub_coef = _grown(self._sub_coef, self._n_sub_coef, end)
-        self._sub_coef[self._n_sub_coef:end] = coef.transpose(0, 3, 2, 1).reshape(-1, 64)
         slot = np.full(len(keys), -1, dtype=np.int32)
-        slot[smooth] = np.arange(self._n_sub_coef + 1, end + 1)
+        slot[smooth] = self._append_coef(coef.transpose(0, 3, 2, 1).reshape(-1, 64))
         self._sub_slot.ravel()[keys] = slot
-        self._n_sub_coef = end
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
@@ -376,13 +386,21 @@ class DistanceGrid:
             return self._interpolate(cells, g - cell)
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))
-        if ready.any():
-            s = np.flatnonzero(ready)
-            d[s], normal[s] = self._interpolate(cells[s], g[s] - cell[s])
+        t = g - cell
+        rows = self._slot.ravel()[cells] - 1
+        interpolated = ready.copy()
         kink = state == 4  # a kink whose corners prove |d| <= band: what _general gives too
-        if kink.any():
+        exact = np.zeros(0, dtype=np.int64)
+        if kink.any():  # one interpolation with the ready points for its smooth sub-cells
             k = np.flatnonzero(kink)
-            d[k], normal[k] = self._in_kinks(p[k], g[k] - cell[k], cells[k])
+            rows[k], t[k], smooth = self._sub_rows(t[k], cells[k])
+            interpolated[k[smooth]] = True
+            exact = k[~smooth]
+        i = np.flatnonzero(interpolated)
+        if len(i):
+            d[i], normal[i] = self._interpolate_rows(rows[i], t[i])
+        if len(exact):
+            d[exact], normal[exact] = self._exact_in_kinks(p[exact], cells[exact])
         rest = np.flatnonzero(~ready & ~kink)
         if len(rest):
             d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
@@ -435,14 +453,12 @@ class DistanceGrid:
         """Cubic convolution of the 64 nodes around each point (flat lower-corner index of a
         smooth cell, (n, 3) offset in it): the cell's tricubic polynomial and its normalised
         gradient."""
-        return self._interpolate_rows(self._coef, self._slot.ravel()[flat] - 1, t)
+        return self._interpolate_rows(self._slot.ravel()[flat] - 1, t)
 
-    @staticmethod
-    def _interpolate_rows(table: Array, rows: NDArray[np.int64], t: Array
-                          ) -> tuple[Array, Array]:
-        """Value and unit gradient of the tricubic polynomials in ``rows`` of ``table``
-        (m, 64) at the (n, 3) cell offsets t."""
-        coef = table[rows]  # one gathered row per point
+    def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
+        """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of
+        cells or sub-cells) at the (n, 3) offsets t in them."""
+        coef = self._coef[rows]  # one gathered row per point
         d, grad = _tricubic(np.ascontiguousarray(coef.T), t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
