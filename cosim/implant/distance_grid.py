@@ -32,9 +32,9 @@ normalised analytic gradient of the same sum. Inside one cell the sum is a tricu
 the first time a query classifies it, and stored contiguously, so a query gathers one row of 64
 values and evaluates the polynomial and its gradient by Horner's rule; a query in a cell
 already known to lie in the band and to be smooth takes this path alone, and one in a cell
-known to lie in the band with a kink goes straight to the exact distance.
+known to lie in the band with a kink goes straight to that cell's sub-grid (below).
 
-A query is evaluated exactly instead when a second difference of the exact normals of its 64
+A cell is a kink cell when a second difference of the exact normals of its 64
 nodes along a grid line exceeds ``max_normal_kink`` (about (h / R)² on a smooth field of radius
 R, the angle θ across a kink): there the field has a kink (a sharp edge of the component, the
 medial axis, the sign flip behind an open patch's rim) that no smooth interpolant follows at
