@@ -6,13 +6,14 @@ import pytest
 from cosim.core.frames import pose_matrix, transform_points
 from cosim.implant import DESIGNS, build_implant, load_implant
 from cosim.implant.distance_grid import (
+    SUB,
     DistanceGrid,
     _catmull_rom,
     _tricubic,
     signed_distance_naive,
 )
 from cosim.implant.mesh_femur import MeshFemur
-from cosim.implant.proximity import MeshProximity
+from cosim.implant.proximity import MeshProximity, closest_on_triangles
 
 TOL = 5e-6  # [m] the grid's accuracy target inside the band
 
@@ -21,6 +22,21 @@ TOL = 5e-6  # [m] the grid's accuracy target inside the band
 def femur():
     mesh = build_implant(DESIGNS["cr_conforming"], element_size=1e-3).femoral.to_mesh(1e-3)
     return MeshProximity(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+
+
+@pytest.fixture(scope="module")
+def patch(femur):
+    """The distal third of the parametric femur's mesh: an open surface patch, like the DM
+    femur's contact surface, whose signed distance flips sign behind its rim."""
+    centroid = femur.vertices[femur.faces].mean(axis=1)
+    keep = centroid[:, 1] < np.quantile(centroid[:, 1], 0.35)
+    used, faces = np.unique(femur.faces[keep], return_inverse=True)
+    return MeshProximity(femur.vertices[used], faces.reshape(-1, 3))
+
+
+def _all_faces(proximity, n):
+    """(n, m) every face of the mesh as the candidates of n points: the exact distance."""
+    return np.broadcast_to(np.arange(len(proximity.faces)), (n, len(proximity.faces)))
 
 
 def _near_points(proximity, n, spread, seed=0):
@@ -141,7 +157,8 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     d_general, n_general = grid._general(p, g, cell, in_grid, cells)
     assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
     kink = state == 4
-    assert np.array_equal(d[kink], femur.signed_distance(p[kink])[0])
+    every = _all_faces(femur, kink.sum())
+    assert np.abs(d[kink] - femur.signed_distance(p[kink], every)[0]).max() < TOL
 
 
 def test_mesh_femur_uses_the_grid_and_mirrors_it(femur):
@@ -177,3 +194,59 @@ def test_jw_femur_grid_within_5_um_at_the_insert_nodes(shared_file):
     d, _ = femoral.signed_distance(p[near])
     assert near.sum() > 500
     assert np.abs(d - exact[near]).max() < TOL
+
+
+def test_faces_within_is_the_brute_force_selection(femur):
+    """``faces_within`` gives, per centre, exactly the faces whose closest point is within the
+    radius, ascending: the brute-force selection over every face."""
+    rng = np.random.default_rng(7)
+    centres = _near_points(femur, 40, 3e-3, seed=7)
+    radii = rng.uniform(0.2e-3, 3e-3, 40)
+    start, faces = femur.faces_within(centres, radii)
+    tri = femur.vertices[femur.faces]
+    for i, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        q, _ = closest_on_triangles(c, tri[:, 0], tri[:, 1], tri[:, 2])
+        inside = np.flatnonzero(np.linalg.norm(q - c, axis=1) <= r)
+        assert np.array_equal(faces[start[i]:start[i + 1]], inside)
+    assert (np.diff(start) == 0).any() and np.diff(start).max() > 20  # none and many
+
+
+def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distance(patch):
+    """Behind the rim of an open patch the signed distance flips sign, so the cells there are
+    kinks. A query in one is interpolated on the cell's sub-grid (spacing h / SUB) where the
+    sub-cell passes the kink test, within 5 µm of the exact distance over every face; in a
+    sub-cell that fails it, it is that exact distance bit for bit (values and normals), taken
+    over the faces stored for the cell, which reach the closest face anywhere in the cell (at
+    random points of 20 kink cells the nearest stored face is as near as the nearest of all).
+    The values do not depend on the order of the queries."""
+    rng = np.random.default_rng(8)
+    p = patch.vertices[rng.choice(len(patch.vertices), 800)] + rng.uniform(-1.5e-3, 1.5e-3,
+                                                                           (800, 3))
+    grid = DistanceGrid(patch, spacing=0.5e-3)
+    grid.signed_distance(p)  # fills and classifies the cells
+    d, n = grid.signed_distance(p)
+    g = (p - grid.origin) / grid.spacing
+    cell = np.floor(g).astype(np.int64)
+    flat = cell @ grid._strides
+    kink = grid._cell_state.ravel()[flat] == 4
+    assert kink.sum() >= 30 and (d[kink] < -0.5e-3).any() and (d[kink] > 0.5e-3).any()
+    d_all, n_all = patch.signed_distance(p[kink], _all_faces(patch, kink.sum()))
+    assert np.abs(d[kink] - d_all).max() < TOL
+    sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
+    key = (grid._slot.ravel()[flat[kink]] - 1) * SUB**3 + sub @ [SUB * SUB, SUB, 1]
+    exact = grid._sub_slot.ravel()[key] < 0
+    assert exact.sum() >= 3 and (~exact).sum() >= 10  # both kinds of sub-cell are met
+    assert np.array_equal(d[kink][exact], d_all[exact])
+    assert np.array_equal(n[kink][exact], n_all[exact])
+    cells = np.unique(cell[kink], axis=0)[:20]
+    q = grid.origin + (cells[:, None] + rng.random((len(cells), 6, 3))).reshape(-1, 3) \
+        * grid.spacing
+    _, dist_stored, _, _ = patch.closest(q, grid._kink_candidates(np.repeat(
+        cells @ grid._strides, 6)))
+    _, dist_all, _, _ = patch.closest(q, _all_faces(patch, len(q)))
+    assert np.array_equal(dist_stored, dist_all)
+    other = DistanceGrid(patch, spacing=0.5e-3)
+    d_other = np.empty(len(p))
+    for chunk in np.array_split(rng.permutation(len(p)), 9):
+        d_other[chunk] = other.signed_distance(p[chunk])[0]
+    assert np.array_equal(d_other, d)
