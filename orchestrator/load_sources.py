@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numpy as np
+
 from cosim import contact
 from cosim.contact import (
     ActivityOptions,
@@ -87,8 +89,9 @@ class SimulatorLoads:
 
 
 class PreviousPoses:
-    """Workspace of one study's FDK source: the poses (n, 6) of its last solve and its
-    carried Newton matrices (``FdkResult.carried_jacobian``), or None."""
+    """Workspace of one study's FDK source: the states of its last solve (the poses (n, 6);
+    with a free patella (n, 11), the poses and ``patella_xi``) and its carried Newton matrices
+    (``FdkResult.carried_jacobian``), or None."""
 
     def __init__(self):
         self.pose = None
@@ -100,9 +103,10 @@ class MskLoads:
     """The musculoskeletal source: the model on the current insert; with the FDK knee the
     contact stage's ``InsertContact`` of that insert, and its equilibrium is the contact
     stage's input (evaluated, not solved again). Each FDK solve after the first starts from
-    the previous one's poses (``fdk_trial(start_pose=...)``: the frame-to-frame motion as it
-    was on the less worn insert; docs/fdk.md) and its first frame's Newton matrix
-    (``start_jacobian``: no differenced Jacobian after the first epoch); a resumed run's first
+    the previous one's states (``fdk_trial(start_pose=...)``: the frame-to-frame motion as it
+    was on the less worn insert, with a free patella its coordinates too; docs/fdk.md) and its
+    first frame's Newton matrix (``start_jacobian``: no differenced Jacobian after the first
+    epoch); a resumed run's first
     coupled epoch starts frame to frame, so it agrees with an uninterrupted run within the FDK
     tolerances."""
 
@@ -121,7 +125,10 @@ class MskLoads:
         result = fdk_trial(self.trial, implant, knee_contact, self.options.fdk, self.options.msk,
                            patellofemoral=self.patellofemoral, start_pose=self.previous.pose,
                            start_jacobian=self.previous.jacobian)
-        self.previous.pose, self.previous.jacobian = result.pose, result.carried_jacobian
+        # the next solve's start: the states, with a free patella its coordinates too
+        self.previous.pose = (np.c_[result.pose, result.patella_xi] if result.patella_free
+                              else result.pose)
+        self.previous.jacobian = result.carried_jacobian
         return equilibrium_loading(result), result.knee_cycle()
 
 

@@ -37,6 +37,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cosim.msk.fdk.convergence import newton_step
 from cosim.msk.fdk.residual import FdkKnee, Linearisation
 from cosim.msk.fdk.result import Evaluation, FrameSolve
 from cosim.msk.fdk.settings import FdkFrameStatus
@@ -82,6 +83,22 @@ def _recruited(knee: FdkKnee, lin: Linearisation):
     return sol
 
 
+def _differenced(knee: FdkKnee, args, lin: Linearisation, force):
+    """``dr/dz`` at the linearised state by forward differences at the held tensions
+    ``force`` (m,) [N] (:meth:`FdkKnee.differenced_jacobian`)."""
+    return knee.differenced_jacobian(lambda p: knee.evaluate(*args, p, force), lin.z,
+                                     lin.residual_with(force), None, lin.passive.pf_contact)
+
+
+def _distance(knee: FdkKnee, r, jac) -> float:
+    """How far the state of the residual ``r`` (within its tolerance) is from converged:
+    the largest Newton step of ``jac`` in units of the pose tolerance, at least the largest
+    residual in units of its tolerance (at most 1: converged,
+    :func:`~cosim.msk.fdk.convergence.settled`)."""
+    step = newton_step(jac, r)
+    return max(float(np.max(np.abs(r) / knee.tol)), float(np.max(np.abs(step) / knee.pose_tol)))
+
+
 def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     """Solve one frame by the joint QP iteration (module docstring) from ``z0``. The QP's
     activations at the state it stepped to are held until the residual with them meets the
@@ -96,7 +113,8 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     lin = knee.linearise(*args, z)
     sol = _recruited(knee, lin)
     act, recruited = sol.activation, True
-    its, jac, fresh = 0, None, False
+    its, jac, fresh, last = 0, None, False, None
+    best, best_its, retried = np.inf, 0, False
     status = FdkFrameStatus.MAX_ITERATIONS
     while True:
         if recruited and not sol.success:
@@ -104,23 +122,31 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             break
         force = act * f0
         r = lin.residual_with(force)
-        if np.all(np.abs(r) <= tol):
-            if recruited:
-                status = FdkFrameStatus.CONVERGED
-                break
+        small = bool(np.all(np.abs(r) <= tol))
+        if small and not recruited:
             sol = _recruited(knee, lin)
             act, recruited = sol.activation, True
             continue
-        if its >= s.max_iterations:
-            break
-        its += 1
         if jac is None and knee.secant:
             jac = knee.inherited_jacobian(None, z, lin.passive.q, var, rows, force)
             fresh = False
+        if small and jac is None and last is None:  # none to test the pose with
+            jac, fresh = _differenced(knee, args, lin, force), True
+        distance = _distance(knee, r, jac if jac is not None else last) if small \
+            else float(np.max(np.abs(r) / tol))
+        if distance <= 1.0:
+            status = FdkFrameStatus.CONVERGED
+            break
+        if distance < 0.9 * best:
+            best, best_its = distance, its
+        if its >= s.max_iterations:
+            break
+        if its - best_its >= s.joint_stall_iterations:  # no progress: the caller hands over
+            status = FdkFrameStatus.STALLED
+            break
+        its += 1
         if jac is None:
-            jac = knee.differenced_jacobian(lambda p, f=force: knee.evaluate(*args, p, f), z,
-                                            r, None, lin.passive.pf_contact)
-            fresh = True
+            jac, fresh = _differenced(knee, args, lin, force), True
         t0 = time.perf_counter()
         step = joint_step(knee, lin, act, jac)
         if knee.patella_free and step is not None:
@@ -146,10 +172,10 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
                     break
                 alpha *= 0.5
         if accepted is None:
-            if fresh:  # no energy descent along the differenced Newton step: stalled
-                status = FdkFrameStatus.STALLED
+            if fresh or retried:  # no energy descent along a differenced Newton step, or a
+                status = FdkFrameStatus.STALLED  # second time: stalled
                 break
-            jac = None
+            jac, retried = None, True
             if knee.secant:  # not the inherited one again: difference it
                 knee.jacobian.pop(None, None)
             continue
@@ -158,7 +184,7 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
                                        (accepted.z, _with_force(accepted, held)), var, rows)
             knee.store_jacobian(None, accepted.z, jac, var, rows, held)
             fresh = False
-        jac = None
+        jac, last = None, jac
         z, lin = accepted.z, accepted
         act, recruited = step[0].activation, False
     if not recruited:  # report the recruitment at the kept state

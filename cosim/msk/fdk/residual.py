@@ -275,8 +275,9 @@ class FdkKnee:
         self.sign = TIBIOFEMORAL_SIGN
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
-        # solver events per cycle: differenced Jacobians, coupled fallbacks
-        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0}
+        # solver events per cycle: differenced Jacobians, coupled fallbacks, joint frames
+        # handed over to the alternation
+        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0, "handovers": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         # the muscle tensions each stored Jacobian was formed with (free patella)
         self.jacobian_force: dict = {}
@@ -311,6 +312,7 @@ class FdkKnee:
             self.free = SECONDARY
             rot = ROTATIONAL
         self.tol = np.where(rot, s.moment_tolerance_Nm, s.force_tolerance_N)
+        self.pose_tol = np.where(rot, s.pose_tolerance_rad, s.pose_tolerance_m)
         self.cap = np.where(rot, s.max_step_rad, s.max_step_m)
         self.fd_step = np.where(rot, s.fd_step_rad, s.fd_step_m)
         self.n_tf = len(SECONDARY)

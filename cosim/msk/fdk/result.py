@@ -118,7 +118,9 @@ class FdkResult:
         femur at the solution, conjugate to the pose [N m, N] (what
         :func:`equilibrium_loading` hands the contact stage).
     solver_counts : events of the cycle's solve: ``differenced_jacobians`` (forward-difference
-        Jacobians formed), ``coupled_fallbacks`` (frames that reached the coupled LM).
+        Jacobians formed), ``coupled_fallbacks`` (frames that reached the coupled LM),
+        ``handovers`` (joint-scheme frames that stalled and were handed over to the
+        alternation).
     carried_jacobian : the Newton matrices the solve held after its first frame, per block:
         ``(dr/dz less the contacts' part, the tensions it was formed with or None)``; a later
         solve of the same frames (the next epoch's) starts from them

@@ -86,6 +86,14 @@ class FdkSettings:
     ----------
     force_tolerance_N : largest residual force on the AP, IS, ML DOFs of a converged frame (1 N).
     moment_tolerance_Nm : same for VV and IE moments (0.05 N m).
+    pose_tolerance_m, pose_tolerance_rad : a converged frame is also settled in its pose: the
+        Newton step ``-J^-1 r`` that the frame's current Jacobian predicts from the converged
+        residual is at most this on every solved translation / rotation (default 1e-6 m,
+        0.01 deg; :func:`cosim.msk.fdk.convergence.settled`). The residual test alone leaves
+        the soft DOFs anywhere inside it: about 10 N m/rad on the swing IE, so 0.05 N m admits
+        0.3 deg, and the two schemes stopped up to 0.47 deg apart on the generic cycle. The
+        translations' 1e-6 m binds on the stiff superior DOF, where it holds the contact force
+        to about 0.2 N (1e-5 m left 0.8 % between the schemes on a 300 N frame; docs/fdk.md).
     max_iterations : Levenberg-Marquardt iterations per frame, all recruitment passes together.
     max_recruitment_passes : static-optimisation / secondary-pose alternations per frame.
     recruitment_relaxation : from the second pass on, the secondary solve uses
@@ -138,10 +146,18 @@ class FdkSettings:
         path, not the solution. On the generic cycle (held patella, docs/fdk.md) 1e-3 took
         the fewest iterations of 1e-6 ... 0.1: a smaller price leaves the step to Newton
         alone and needs more fresh Jacobians, a larger one holds the pose back.
+    joint_stall_iterations : a joint-scheme frame whose distance from converged (the largest
+        residual in units of its tolerance, and, once within it, the predicted Newton step in
+        units of the pose tolerance) has not fallen by 10 % in this many iterations, or
+        whose steps find no energy descent twice, is handed over to the alternation from
+        where it stands (the two have the same solutions; ``FdkResult.solver_counts
+        ["handovers"]``; default 5).
     """
 
     force_tolerance_N: float = 1.0
     moment_tolerance_Nm: float = 0.05
+    pose_tolerance_m: float = 1e-6
+    pose_tolerance_rad: float = float(np.radians(0.01))
     max_iterations: int = 100
     max_recruitment_passes: int = 8
     recruitment_relaxation: float = 1.0
@@ -161,18 +177,22 @@ class FdkSettings:
     excluded_ligaments: tuple[str, ...] = ()
     scheme: FdkScheme = FdkScheme.ALTERNATION
     joint_proximal_weight: float = 1e-3
+    joint_stall_iterations: int = 5
 
     def __post_init__(self):
         if not isinstance(self.scheme, FdkScheme):
             object.__setattr__(self, "scheme", parse_enum(FdkScheme, self.scheme,
                                                           "FdkSettings.scheme", "scheme"))
-        positive = ("force_tolerance_N", "moment_tolerance_Nm", "max_iterations",
+        positive = ("force_tolerance_N", "moment_tolerance_Nm", "pose_tolerance_m",
+                    "pose_tolerance_rad", "max_iterations",
                     "max_recruitment_passes", "recruitment_relaxation", "max_step_m",
                     "max_step_rad", "fd_step_m", "fd_step_rad", "joint_proximal_weight")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"must be > 0, got {getattr(self, name)!r}",
                                  f"FdkSettings.{name}")
+        if self.joint_stall_iterations < 1:
+            raise InputError("must be >= 1", "FdkSettings.joint_stall_iterations")
         if self.coupled_iterations < 0:
             raise InputError("must be >= 0", "FdkSettings.coupled_iterations")
         if self.quadriceps_tone_N < 0:
@@ -189,6 +209,12 @@ class FdkSettings:
     def tolerance(self) -> NDArray[np.float64]:
         """(5,) residual tolerance per secondary DOF [N m, N m, N, N, N]."""
         return np.where(ROTATIONAL, self.moment_tolerance_Nm, self.force_tolerance_N)
+
+    @property
+    def pose_tolerance(self) -> NDArray[np.float64]:
+        """(5,) largest predicted Newton step of a converged frame per secondary DOF [rad, rad,
+        m, m, m]."""
+        return np.where(ROTATIONAL, self.pose_tolerance_rad, self.pose_tolerance_m)
 
     @property
     def regularisation(self) -> NDArray[np.float64]:

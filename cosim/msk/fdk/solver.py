@@ -26,6 +26,7 @@ from cosim.core.errors import InputError
 from cosim.core.least_squares import LevenbergMarquardt, levenberg_marquardt
 from cosim.core.stage_data import KneeCycle
 from cosim.msk.dynamics import ground_wrench_world, right_leg_states
+from cosim.msk.fdk.convergence import newton_step, settled
 from cosim.msk.fdk.joint import solve_frame_joint
 from cosim.msk.fdk.residual import FdkKnee, joint_line_height, quadriceps_preload
 from cosim.msk.fdk.result import Evaluation, FdkResult, FrameSolve
@@ -131,10 +132,19 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
     quasi = knee.secant  # after an evaluation: it tells whether the button gives its stiffness
     fresh = False
     jac = knee.inherited_jacobian(block, z, ev.q, var, rows, force) if reuse and quasi else None
-    its = 0
-    while its < budget:
+    last = None if quasi else knee.jacobian.get(block)  # differenced at the last iterate
+    its, done = 0, False
+    while True:
         r = ev.residual[rows]
-        if np.all(np.abs(r) <= knee.tol[rows]):
+        if np.all(np.abs(r) <= knee.tol[rows]):  # converged if the pose is settled too
+            if jac is None and last is None and its < budget:
+                jac = knee.differenced_jacobian(fn, z, ev.residual, block, ev.pf_contact)
+                fresh = True
+            if jac is not None or last is not None:
+                done = settled(knee, r, jac if jac is not None else last, rows)
+            if done:
+                break
+        if its >= budget:
             break
         its += 1
         if jac is None:
@@ -171,11 +181,13 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
         if quasi:
             jac, fresh = knee.secant_jacobian(jac, (z, ev), accepted, var, rows), False
         else:
-            jac = None
+            jac, last = None, jac
         z, ev = accepted
     if quasi and jac is not None:  # the part without the contact, for the next start
         knee.store_jacobian(block, z, jac, var, rows, force)
-    return z, ev, its, bool(np.all(np.abs(ev.residual[rows]) <= knee.tol[rows]))
+    elif not quasi and (jac is not None or last is not None):  # the frame's convergence test
+        knee.jacobian[block] = jac if jac is not None else last
+    return z, ev, its, done
 
 
 def _held_solve(knee: FdkKnee, fn, z, budget, reuse=True, block=None, ev=None, force=None):
@@ -221,16 +233,24 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     coordinates (5,) after it with a free patella; its flexion is prescribed), by the
     settings' scheme (:class:`~cosim.msk.fdk.FdkScheme`; a passive knee has no recruitment
     and always takes the held-tension solve)."""
-    s = knee.settings
     args = (q_frame, v, a, grf)
-    if s.scheme is FdkScheme.JOINT and knee.recruitment is not None:
+    if knee.settings.scheme is FdkScheme.JOINT and knee.recruitment is not None:
         fr = solve_frame_joint(knee, *args, z0)
-        if fr.converged or s.coupled_iterations == 0:
+        if fr.converged or fr.status is FdkFrameStatus.RECRUITMENT_FAILED:
             return fr
-        # either result of the fallback is the recruitment at its state with its residual
-        z, ev, sol, k, status = _coupled(knee, args, fr.z, fr.evaluation, fr.recruitment,
-                                         fr.status)
-        return FrameSolve(z, ev, sol, fr.iterations + k, fr.passes, status)
+        # stalled or out of iterations: the alternation from there (the same solutions),
+        # with its coupled fallback
+        knee.counts["handovers"] += 1
+        alt = _alternation(knee, args, fr.z)
+        return replace(alt, iterations=fr.iterations + alt.iterations,
+                       passes=fr.passes + alt.passes)
+    return _alternation(knee, args, z0)
+
+
+def _alternation(knee: FdkKnee, args, z0) -> FrameSolve:
+    """One frame by the alternation of the recruitment and the held-tension secondary solve
+    (:mod:`cosim.msk.fdk`), with the coupled fallback where it does not settle."""
+    s = knee.settings
     z = np.array(z0, dtype=float)
     its, passes, sol, force = 0, 0, None, None
     status = FdkFrameStatus.MAX_ITERATIONS
@@ -244,7 +264,7 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
                 status = FdkFrameStatus.RECRUITMENT_FAILED
         else:
             ev = knee.evaluate(*args, z, None)
-        if np.all(np.abs(ev.residual) <= knee.tol):
+        if _frame_settled(knee, args, z, ev, recruited):
             if sol is None or sol.success:
                 status = FdkFrameStatus.CONVERGED
             break
@@ -267,7 +287,7 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
         stalled = np.allclose(new_z, z, rtol=0, atol=1e-12)
         z = new_z
         if knee.recruitment is None:
-            status = (FdkFrameStatus.CONVERGED if np.all(np.abs(ev.residual) <= knee.tol)
+            status = (FdkFrameStatus.CONVERGED if _frame_settled(knee, args, z, ev, None)
                       else FdkFrameStatus.STALLED if stalled
                       else FdkFrameStatus.MAX_ITERATIONS)
             break
@@ -284,6 +304,28 @@ def solve_frame(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     return FrameSolve(z, ev, sol, its, passes, status)
 
 
+def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
+    """The frame's convergence test (:func:`cosim.msk.fdk.convergence.settled`) at the state
+    ``z`` evaluated as ``ev`` with the tensions ``force`` (m,) [N] (None: none recruited), with
+    the Jacobian the solve holds there (inherited, :meth:`FdkKnee.inherited_jacobian`), or,
+    where it holds none yet, a differenced one, stored for the solve that follows."""
+    if not np.all(np.abs(ev.residual) <= knee.tol):
+        return False
+    var, rows = knee.block(None)
+    if knee.secant:
+        jac = knee.inherited_jacobian(None, z, ev.q, var, rows, force)
+    else:
+        jac = knee.jacobian.get(None)
+    if jac is None:
+        jac = knee.differenced_jacobian(lambda p: knee.evaluate(*args, p, force), z,
+                                        ev.residual, None, ev.pf_contact)
+        if knee.secant:
+            knee.store_jacobian(None, z, jac, var, rows, force)
+        else:
+            knee.jacobian[None] = jac
+    return settled(knee, ev.residual, jac)
+
+
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
     """Fallback when the recruitment / pose alternation does not settle (light, soft swing
     frames): LM on ``r(z, F_SO(z))`` with the recruitment re-solved inside every residual, so
@@ -295,10 +337,22 @@ def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
 
     knee.counts["coupled_fallbacks"] += 1
     saved = dict(knee.jacobian), dict(knee.jacobian_force)
-    new_z, new_ev, k = _newton(knee, fn, z, knee.settings.coupled_iterations, reuse=False,
-                               quasi_newton=False)
+    budget = knee.settings.coupled_iterations
+    new_z, new_ev, k = _newton(knee, fn, z, budget, reuse=False, quasi_newton=False)
+    jac = knee.jacobian[None]  # the LM's last, differenced with the recruitment inside
     knee.jacobian, knee.jacobian_force = saved
-    ok = bool(np.all(np.abs(new_ev.residual) <= knee.tol) and new_ev.recruitment.success)
+    # the pose settled too: Newton steps with that Jacobian (each one evaluation)
+    while (k < budget and np.all(np.abs(new_ev.residual) <= knee.tol)
+           and not settled(knee, new_ev.residual, jac)):
+        k += 1
+        step = newton_step(jac, new_ev.residual)
+        p = new_z.copy()
+        p[knee.free] += step / max(1.0, float(np.abs(step / knee.cap).max()))
+        trial = fn(p)
+        if trial.badness(knee.tol) > 1.0:
+            break
+        new_z, new_ev = p, trial
+    ok = bool(settled(knee, new_ev.residual, jac) and new_ev.recruitment.success)
     if ok or new_ev.badness(knee.tol) < ev.badness(knee.tol):
         status = FdkFrameStatus.CONVERGED if ok else status
         return new_z, new_ev, new_ev.recruitment, k, status
@@ -347,12 +401,14 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     """Every frame in order, each warm-started from the previous ones: frame i (i > 1) starts
     from the solution of frame i - 1 plus its increment from frame i - 2 (a linear predictor,
     :func:`_increment`; generic cycle, held patella: 630 iterations against 875 from the last
-    solution alone). With ``start`` (n, 6) (e.g. the previous epoch's solution) frame 0
-    starts from ``start[0]`` and frame i from the solution of frame i - 1 plus
-    ``start[i] - start[i - 1]`` instead (the secondary motion between the frames as it was,
-    added on the current insert). A frame that fails is re-approached from the previous frame
-    as without. ``start_jacobian``: a previous solve's :attr:`FdkResult.carried_jacobian`,
-    the first frame's start instead of a differenced Jacobian."""
+    solution alone). With ``start`` (n, 6) or, with a free patella, (n, 11) (e.g. the previous
+    epoch's solution: its poses, then its ``patella_xi``) frame 0 starts from ``start[0]``
+    and frame i from the solution of frame i - 1 plus ``start[i] - start[i - 1]`` instead (the
+    secondary motion between the frames as it was, added on the current insert; without the
+    patella's columns ``xi`` follows the frame-to-frame predictor). A frame that fails is
+    re-approached from the previous frame as without. ``start_jacobian``: a previous solve's
+    :attr:`FdkResult.carried_jacobian`, the first frame's start instead of a differenced
+    Jacobian."""
     n = len(q)
     t_start, cpu_start = time.perf_counter(), time.process_time()
     z = np.array(pose0[0], dtype=float)
@@ -365,9 +421,10 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     carried = {}
     for i in range(n):
         z = knee.initial(z, pose0[i, 0])
-        if start is not None:  # predictor: the last solution + the given poses' increment
-            z[SECONDARY] = (start[i, SECONDARY] if i == 0
-                            else z[SECONDARY] + start[i, SECONDARY] - start[i - 1, SECONDARY])
+        if start is not None:  # predictor: the last solution + the given states' increment
+            given = np.r_[SECONDARY, np.arange(6, start.shape[1])]
+            z[given] = (start[i, given] if i == 0
+                        else frames[-1].z[given] + start[i, given] - start[i - 1, given])
         elif i > 1:  # predictor: the last solution + its last increment (linear extrapolation)
             z += _increment(knee, frames[-2].z, frames[-1].z)
         fr = solve_frame(knee, q[i], v[i], a[i], grfs[i], z)
@@ -497,7 +554,8 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
         the same frames, e.g. ``pose`` of the previous epoch on the less worn insert: frame 0
         starts from its pose, each later frame from the previous frame's solution plus the
         increment of ``start_pose`` between the two frames (default None: from the previous
-        frame's solution alone).
+        frame's solution alone). With a free patella it may be (n, 11): the poses, then the
+        patellar coordinates (``FdkResult.patella_xi``), which then start the same way.
     start_jacobian : :attr:`FdkResult.carried_jacobian` of a previous solve of the same
         frames (e.g. the previous epoch's): the first frame starts from it instead of a
         differenced Jacobian (its contact part is the current insert's, added at the state).
@@ -524,9 +582,12 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
     start = None
     if start_pose is not None:
         start = np.asarray(start_pose, dtype=float)
-        if start.shape != pose0.shape or not np.all(np.isfinite(start)):
-            raise InputError(f"start_pose must be finite, of shape {pose0.shape} (one pose per "
-                             f"solved frame), not {start.shape}", f"fdk_trial({trial.name!r})")
+        shapes = [pose0.shape] + ([(len(idx), 11)] if patellofemoral is not None else [])
+        if start.shape not in shapes or not np.all(np.isfinite(start)):
+            raise InputError(f"start_pose must be finite, of shape "
+                             f"{' or '.join(map(str, shapes))} (one pose, with a free patella "
+                             f"one state, per solved frame), not {start.shape}",
+                             f"fdk_trial({trial.name!r})")
     return _solve_frames(knee, st.q[idx], st.v[idx], st.a[idx], grfs, pose0, time_s,
                          np.asarray(trial.gait_percent)[idx], trial.body_weight_N, start,
                          start_jacobian)
