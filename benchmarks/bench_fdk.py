@@ -352,7 +352,9 @@ def main():
                 worn = scarred(implant)
                 print(f"  next epoch ({label}: scarred insert, from this cycle's poses and "
                       "carried Jacobian):")
-                nxt = run(worn, trial, variant, free, start_pose=res.pose,
+                # the states a study's load source carries: with a free patella its xi too
+                states = np.c_[res.pose, res.patella_xi] if free else res.pose
+                nxt = run(worn, trial, variant, free, start_pose=states,
                           start_jacobian=res.carried_jacobian)[0]
                 print(f"    solve CPU {nxt.timing_s['cpu']:.2f} s, converged "
                       f"{int(nxt.converged.sum())}/{len(nxt.converged)}, iterations "
@@ -388,7 +390,9 @@ def main():
         for free in modes:
             worn = scarred(implant)
             cold = run(worn, trial, settings, free)[0]
-            warm = run(worn, trial, settings, free, start_pose=results[free].pose)[0]
+            prev = results[free]
+            warm = run(worn, trial, settings, free,
+                       start_pose=np.c_[prev.pose, prev.patella_xi] if free else prev.pose)[0]
             for label, r in (("frame to frame", cold), ("from the intact poses", warm)):
                 print(f"worn insert, {'free' if free else 'held'} patella, {label}: process "
                       f"CPU {r.timing_s['cpu']:.1f} s, iterations {r.iterations.sum()} (max "

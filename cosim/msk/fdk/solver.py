@@ -187,6 +187,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
         knee.store_jacobian(block, z, jac, var, rows, force)
     elif not quasi and (jac is not None or last is not None):  # the frame's convergence test
         knee.jacobian[block] = jac if jac is not None else last
+        knee.jacobian_force[block] = force
     return z, ev, its, done
 
 
@@ -314,8 +315,11 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
     var, rows = knee.block(None)
     if knee.secant:
         jac = knee.inherited_jacobian(None, z, ev.q, var, rows, force)
-    else:
+    else:  # the last differenced one, with the quadriceps' part of the tension change since
         jac = knee.jacobian.get(None)
+        if jac is not None and knee.patella_free:
+            jac = jac + knee.tension_part(z, ev.q, _change(knee, force, knee.jacobian_force.get(
+                None)))[np.ix_(knee.free, var)]
     if jac is None:
         jac = knee.differenced_jacobian(lambda p: knee.evaluate(*args, p, force), z,
                                         ev.residual, None, ev.pf_contact)
@@ -324,6 +328,12 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
         else:
             knee.jacobian[None] = jac
     return settled(knee, ev.residual, jac)
+
+
+def _change(knee: FdkKnee, force, before) -> NDArray[np.float64]:
+    """(m,) change of the held tensions from ``before`` to ``force`` [N] (None: none)."""
+    zero = np.zeros(knee.lm.n_muscles)
+    return (zero if force is None else force) - (zero if before is None else before)
 
 
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
