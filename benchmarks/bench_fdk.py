@@ -138,7 +138,7 @@ def summary(res, bw):
 
 
 def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures=None,
-             straight_leg=False, scheme="alternation"):
+             straight_leg=False, scheme=None):
     """FDK on Grand Challenge PS (the default parametric insert, as in the rigid-knee
     validation; PCL resected unless ``keep_pcl``: seed 000 models this subject's implant as
     cruciate-retaining with a PCL): RMSE [BW] and r of the medial, lateral and total contact
@@ -166,7 +166,7 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
     grf = GrfFilter() if straight_leg else GrfFilter(FilterSettings().cutoff_Hz)
     msk = None
     settings = FdkSettings() if keep_pcl else FdkSettings(excluded_ligaments=("PCL",))
-    if scheme != "alternation":  # (an older revision's FdkSettings has no scheme)
+    if scheme is not None:  # (default: FdkSettings's)
         settings = replace(settings, scheme=scheme)
     print(f"{'trial':<6}{'RMSE m':>8}{'r m':>6}{'RMSE l':>8}{'r l':>6}{'RMSE t':>8}{'r t':>6}"
           f"{'peak t':>8}{'conv':>9}{'time s':>8}")
@@ -303,8 +303,8 @@ def main():
                     help="also run each cycle, first, with the library of this git revision")
     ap.add_argument("--tolerance-scale", type=float, default=1.0,
                     help="FDK residual tolerances times this (default 1: 1 N, 0.05 N m)")
-    ap.add_argument("--scheme", choices=("alternation", "joint", "both"), default="alternation",
-                    help="the FDK scheme(s) of the cycles (FdkSettings.scheme)")
+    ap.add_argument("--scheme", choices=("alternation", "joint", "both"),
+                    help="the FDK scheme(s) of the cycles (default FdkSettings.scheme's)")
     ap.add_argument("--save", help=argparse.SUPPRESS)  # a --baseline subprocess's results
     args = ap.parse_args()
     if args.validate:
@@ -316,8 +316,12 @@ def main():
     implant = build_implant(DESIGNS[args.design], element_size=args.element_size)
     trial = generic_gait(n_frames=args.frames)
     base = FdkSettings()
-    settings = FdkSettings(force_tolerance_N=base.force_tolerance_N * args.tolerance_scale,
-                           moment_tolerance_Nm=base.moment_tolerance_Nm * args.tolerance_scale)
+    scale = args.tolerance_scale
+    settings = FdkSettings(force_tolerance_N=base.force_tolerance_N * scale,
+                           moment_tolerance_Nm=base.moment_tolerance_Nm * scale)
+    if hasattr(base, "pose_tolerance_m"):  # (an older revision's FdkSettings has none)
+        settings = replace(settings, pose_tolerance_m=base.pose_tolerance_m * scale,
+                           pose_tolerance_rad=base.pose_tolerance_rad * scale)
     if args.save:
         free = args.patella == "free"
         res, t_fdk, states = run(implant, trial, settings, free)
@@ -333,9 +337,9 @@ def main():
     print(f"rigid knee cycle            {t_rigid:7.2f} s")
     modes = {"free": (True,), "held": (False,), "both": (False, True)}[args.patella or "both"]
     results = {}
-    schemes = ("alternation", "joint") if args.scheme == "both" else (args.scheme,)
-    variants = [(f"{sch} scheme", settings if sch == "alternation"
-                 else replace(settings, scheme=sch)) for sch in schemes]
+    schemes = ("alternation", "joint") if args.scheme == "both" \
+        else (args.scheme or settings.scheme.value,)
+    variants = [(f"{sch} scheme", replace(settings, scheme=sch)) for sch in schemes]
     if args.compare_old:
         variants.append(("old: LM, differenced Jacobian",
                          replace(settings, energy_merit=False, secant_jacobian=False)))

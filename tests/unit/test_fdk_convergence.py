@@ -51,11 +51,11 @@ def test_schemes_agree_at_the_default_tolerances():
     pose settled (measured 0.003 deg / 0.001 mm / 0.04 %) it holds by more than 10x; with the
     residual test alone (pose tolerances of 1 rad / 1 m) the two stop at different points
     inside the 0.05 N m on the soft IE, 100x further apart (0.32 deg)."""
-    alt, joint = _swing(), _swing(scheme="joint")
+    alt, joint = _swing(scheme="alternation"), _swing(scheme="joint")
     deg, mm, force = _apart(alt, joint)
     assert deg <= 0.1 / 10 and mm <= 0.1 / 10 and force <= 0.01 / 10
     off = {"pose_tolerance_m": 1.0, "pose_tolerance_rad": 1.0}
-    loose = _apart(_swing(**off), _swing(scheme="joint", **off))
+    loose = _apart(_swing(scheme="alternation", **off), _swing(scheme="joint", **off))
     assert loose[0] > 10.0 * deg
 
 
@@ -72,7 +72,7 @@ def test_settled_frames_are_at_the_tight_solution():
 def test_a_stalled_joint_frame_is_handed_over_to_the_alternation():
     """With a stall window of one iteration the joint scheme hands frames over to the
     alternation (counted); they converge to the alternation's states (the same solutions)."""
-    alt = _swing()
+    alt = _swing(scheme="alternation")
     handed = _swing(scheme="joint", joint_stall_iterations=1)
     assert handed.solver_counts["handovers"] > 0
     assert alt.solver_counts["handovers"] == 0

@@ -120,7 +120,8 @@ def test_joint_frames_meet_the_residual_check():
 
 def test_scheme_setting_is_checked():
     assert FdkSettings(scheme="Joint").scheme is FdkScheme.JOINT
-    assert FdkSettings().scheme is FdkScheme.ALTERNATION
+    assert FdkSettings().scheme is FdkScheme.JOINT
+    assert FdkSettings(scheme="alternation").scheme is FdkScheme.ALTERNATION
     with pytest.raises(InputError, match="FdkSettings.scheme"):
         FdkSettings(scheme="comak")
     with pytest.raises(InputError, match="joint_proximal_weight"):

@@ -137,9 +137,13 @@ class FdkSettings:
     ligaments : the bundles (None: the built-in set, :func:`cosim.msk.ligaments.load_ligaments`).
     excluded_ligaments : bundle or group names left out (e.g. ``("PCL",)`` for a
         posterior-stabilised knee).
-    scheme : :class:`FdkScheme` (or its value): ``ALTERNATION`` (default) or ``JOINT``, the
+    scheme : :class:`FdkScheme` (or its value): ``JOINT`` (default since session 9), the
         COMAK-style solve of :mod:`cosim.msk.fdk.joint` (the secondary equilibrium as rows of
-        the recruitment QP, one QP per iteration); the coupled fallback serves both.
+        the recruitment QP, one QP per iteration; a frame that stalls is handed over to the
+        alternation), or ``ALTERNATION``, recruitment and held-tension Newton in turn; the
+        coupled fallback serves both. On the generic cycle and the five PS trials, held and
+        free patella, both converge every frame and the joint one needs 25-45 % fewer state
+        evaluations (docs/fdk.md).
     joint_proximal_weight : the joint QP's cost ``1/2 W |d|^2`` of the secondary step ``d`` in
         units of the step caps, against the activations' ``sum w a^2`` (> 0; default 1e-3).
         At a converged state the step, and with it the term, is zero: the weight changes the
@@ -175,7 +179,7 @@ class FdkSettings:
     muscles: bool = True
     ligaments: LigamentSet | None = None
     excluded_ligaments: tuple[str, ...] = ()
-    scheme: FdkScheme = FdkScheme.ALTERNATION
+    scheme: FdkScheme = FdkScheme.JOINT
     joint_proximal_weight: float = 1e-3
     joint_stall_iterations: int = 5
 
