@@ -24,12 +24,16 @@ Globalisation: with the QP's activations ``a1`` held every load is conservative 
 ``r_s(z, a1) + J_z cap d = 0``, Newton's step for it, capped at one cap per unknown and halved
 until ``U`` falls (``dU = (g + g(z + d)) . d / 2``, ``g = cap r_s(., a1)``, as
 :func:`cosim.msk.fdk.solver._energy_newton`). A step that finds no descent with an inherited or
-updated Jacobian is retried with a differenced one; with a differenced one the frame is
-``STALLED`` (the caller's coupled fallback then runs). At a converged state ``d = 0`` and the
-secondary rows' multipliers vanish (``W d = J^T nu``), so the activations are the plain
-recruitment's: the joint solve and the alternation have the same solutions and differ only in
-the path. The convergence test is the alternation's: the residual with the plain recruitment
-at the state (:meth:`StaticOptimisation.solve`, solved where the one with ``a0`` meets it).
+updated Jacobian is retried with a differenced one; with a differenced one, or a second time,
+or when the frame's distance from converged has not fallen by 10 % in
+``FdkSettings.joint_stall_iterations`` iterations, the frame is ``STALLED`` and the caller
+hands it over to the alternation (:func:`cosim.msk.fdk.solver.solve_frame`). At a converged
+state ``d = 0`` and the secondary rows' multipliers vanish (``W d = J^T nu``), so the
+activations are the plain recruitment's: the joint solve and the alternation have the same
+solutions and differ only in the path. The convergence test is the alternation's: the residual
+with the plain recruitment at the state (:meth:`StaticOptimisation.solve`, solved where the
+one with ``a0`` meets it) within its tolerance and the pose settled
+(:mod:`cosim.msk.fdk.convergence`).
 """
 
 import time
