@@ -357,8 +357,8 @@ def main():
                 print(f"  next epoch ({label}: scarred insert, from this cycle's poses and "
                       "carried Jacobian):")
                 # the states a study's load source carries: with a free patella its xi too
-                states = np.c_[res.pose, res.patella_xi] if free else res.pose
-                nxt = run(worn, trial, variant, free, start_pose=states,
+                warm = np.c_[res.pose, res.patella_xi] if free else res.pose
+                nxt = run(worn, trial, variant, free, start_pose=warm,
                           start_jacobian=res.carried_jacobian)[0]
                 print(f"    solve CPU {nxt.timing_s['cpu']:.2f} s, converged "
                       f"{int(nxt.converged.sum())}/{len(nxt.converged)}, iterations "
