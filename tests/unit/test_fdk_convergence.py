@@ -111,3 +111,19 @@ def test_free_patella_warm_start_carries_xi():
     assert solve(cold.pose).iterations.sum() > 0
     with pytest.raises(InputError, match="start_pose"):
         solve(states[:, :10])
+
+
+def test_a_frame_whose_pose_cannot_settle_is_accepted_on_its_residual_and_counted():
+    """With a pose tolerance no Newton step can meet (1e-15 m / rad), every frame ends with its
+    residual within the tolerance and its pose unsettled: it is reported converged on the
+    residual (the issue's check) with the recruitment at the reported state, and counted in
+    ``solver_counts["unsettled"]``; with the default tolerances none is."""
+    kw = {"joint_line_y_m": JOINT_LINE, "frames": [3, 4]}
+    trial = generic_gait(n_frames=21)
+    strict = FdkSettings(scheme="alternation", pose_tolerance_m=1e-15, pose_tolerance_rad=1e-15,
+                         coupled_iterations=5)
+    res = fdk_trial(trial, _Implant(), CondyleContact(), strict, **kw)
+    assert res.converged.all() and res.solver_counts["unsettled"] == 2
+    assert np.all(np.abs(res.residual) <= strict.tolerance)
+    default = fdk_trial(trial, _Implant(), CondyleContact(), FdkSettings(), **kw)
+    assert default.converged.all() and default.solver_counts["unsettled"] == 0

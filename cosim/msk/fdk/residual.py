@@ -276,8 +276,9 @@ class FdkKnee:
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
         # solver events per cycle: differenced Jacobians, coupled fallbacks, joint frames
-        # handed over to the alternation
-        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0, "handovers": 0}
+        # handed over to the alternation, frames converged in the residual only
+        self.counts = {"differenced_jacobians": 0, "coupled_fallbacks": 0, "handovers": 0,
+                       "unsettled": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")
         # the muscle tensions each stored Jacobian was formed with (free patella)
         self.jacobian_force: dict = {}

@@ -120,7 +120,8 @@ class FdkResult:
     solver_counts : events of the cycle's solve: ``differenced_jacobians`` (forward-difference
         Jacobians formed), ``coupled_fallbacks`` (frames that reached the coupled LM),
         ``handovers`` (joint-scheme frames that stalled and were handed over to the
-        alternation).
+        alternation), ``unsettled`` (frames reported converged on the residual alone: it met
+        the tolerance, but no step settled the pose, :mod:`cosim.msk.fdk.convergence`).
     carried_jacobian : the Newton matrices the solve held after its first frame, per block:
         ``(dr/dz less the contacts' part, the tensions it was formed with or None)``; a later
         solve of the same frames (the next epoch's) starts from them

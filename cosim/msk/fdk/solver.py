@@ -254,6 +254,7 @@ def _alternation(knee: FdkKnee, args, z0) -> FrameSolve:
     s = knee.settings
     z = np.array(z0, dtype=float)
     its, passes, sol, force = 0, 0, None, None
+    unsettled = []  # consistent states whose residual met the tolerance, their pose unsettled
     status = FdkFrameStatus.MAX_ITERATIONS
     while passes < s.max_recruitment_passes:
         passes += 1
@@ -269,6 +270,8 @@ def _alternation(knee: FdkKnee, args, z0) -> FrameSolve:
             if sol is None or sol.success:
                 status = FdkFrameStatus.CONVERGED
             break
+        if sol is not None and sol.success and np.all(np.abs(ev.residual) <= knee.tol):
+            unsettled.append((z, ev, sol))
         if its >= s.max_iterations:
             break
         # under-relaxed muscle tensions for the next secondary solve (damps the period-2
@@ -299,7 +302,17 @@ def _alternation(knee: FdkKnee, args, z0) -> FrameSolve:
             and s.coupled_iterations > 0:
         z, ev, sol, k, status = _coupled(knee, args, z, ev, sol, status)
         its += k
-    if status is not FdkFrameStatus.CONVERGED and knee.recruitment is not None:
+        if ev.recruitment is not None and sol.success and np.all(np.abs(ev.residual)
+                                                                 <= knee.tol):
+            unsettled.append((z, ev, sol))
+    if status is not FdkFrameStatus.CONVERGED and unsettled:
+        # the residual met the issue's tolerance but no step settled the pose (the held and
+        # the coupled Jacobians' Newton steps both fail there): the least residual of those
+        # states, counted, rather than a frame reported unconverged
+        z, ev, sol = min(unsettled, key=lambda u: u[1].badness(knee.tol))
+        status = FdkFrameStatus.CONVERGED
+        knee.counts["unsettled"] += 1
+    elif status is not FdkFrameStatus.CONVERGED and knee.recruitment is not None:
         # report a consistent state: the recruitment at the kept pose and its residual
         sol, ev = knee.recruit_and_evaluate(*args, z)
     return FrameSolve(z, ev, sol, its, passes, status)
