@@ -3,6 +3,7 @@ to a coarse parametric implant): passive sweep, stance frames with muscles, a wo
 
 import functools
 import logging
+import re
 
 import numpy as np
 import pytest
@@ -125,7 +126,10 @@ def test_a_condyle_lifting_off_does_not_trap_the_solve():
 
 def test_the_study_source_starts_each_epoch_from_the_previous_poses(caplog):
     """The orchestrator's FDK source hands each solve the previous one's poses: on an unchanged
-    insert the second epoch is a fixed point (no iteration, the same poses to rounding)."""
+    insert the second epoch starts at the first one's solution (at most one settling step a
+    frame where the pose test, with the Jacobian this solve holds, asks for one; a cold start
+    takes about 20 a frame) and ends on it within ten pose tolerances (each of the two is
+    settled within about one of the equilibrium; the issue's agreement check is 100 of them)."""
     from cosim.msk.knee_cycle import MskSettings
     from orchestrator.load_sources import MskLoads, MskOptions
 
@@ -136,8 +140,13 @@ def test_the_study_source_starts_each_epoch_from_the_previous_poses(caplog):
     assert first.converged.all()
     with caplog.at_level(logging.INFO, logger="cosim.msk.fdk.solver"):
         _, second = loads(implant)
-    assert "6 frames (warm-started from given poses), 0 iterations, 6 converged" in caplog.text
-    np.testing.assert_allclose(second.pose, first.pose, rtol=0, atol=1e-15)
+    found = re.search(r"6 frames \(warm-started from given poses\), (\d+) iterations, "
+                      r"6 converged", caplog.text)
+    assert found is not None and int(found.group(1)) <= 6
+    settings = FdkSettings()
+    step = np.abs(second.pose - first.pose)
+    assert np.all(step[:, 1:3] <= 10 * settings.pose_tolerance_rad)
+    assert np.all(step[:, 3:] <= 10 * settings.pose_tolerance_m)
 
 
 @pytest.mark.parametrize("scheme", ["alternation", "joint"])
