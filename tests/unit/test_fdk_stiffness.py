@@ -10,7 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cosim.msk.fdk.stiffness import SimpleChain, actuated_jacobians
+from cosim.msk.fdk.stiffness import (
+    SimpleChain,
+    _actuated_point_derivatives,
+    _points_in_knee,
+    actuated_jacobians,
+)
+from cosim.msk.model import TIBIOFEMORAL_SIGN
 from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
 from cosim.msk.verification import (
     PatellarSpring,
@@ -239,3 +245,43 @@ def test_coupled_fallback_takes_the_analytic_jacobian():
     assert knee.counts["differenced_jacobians"] == 0
     assert knee.counts["analytic_jacobians"] >= 1
     assert out[-1] is FdkFrameStatus.CONVERGED
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_actuated_point_derivatives(free):
+    """The muscle path points in the femoral knee frame, differentiated in the actuated
+    coordinates (``_actuated_point_derivatives``: ``dp/dq`` and ``d2p/dq dz``), equal central
+    differences of ``_points_in_knee``'s ``p`` and ``dp/dz`` over the hip's coordinates, knee
+    flexion (``q = S_0 z_0``), the ankle and the subtalar joint (the points below the tibia),
+    at a stance state; tolerance 1e-8 m/rad, the differences' error being ~h^2 plus
+    round-off ~1e-16 |p| / h."""
+    knee, states = analytic_jacobian_states(frames=(4,), free=free)
+    (q_frame, *_), z, _ = states[0]
+    lm, frames = knee.lm, knee.frames
+    data = lm.model.createData()
+    coords = np.asarray(knee.actuated)
+
+    def points(qf, zz):
+        q, _ = knee._state(qf, zz)
+        pin.computeJointJacobians(lm.model, data, q)
+        world = np.array([data.oMi[int(j)].act(x)
+                          for j, x in zip(lm.point_joint, lm.point_local, strict=True)])
+        return world, *_points_in_knee(frames, lm, data, lm.point_joint, world, zz)[:3]
+
+    world, p, dp, d2p = points(q_frame, z)
+    dq, dqz = _actuated_point_derivatives(frames, lm, data, lm.point_joint, world, z, dp, d2p,
+                                          coords)
+    flex = lm.tibiofemoral[0]
+    for c, qi in enumerate(coords):
+        e = np.zeros(len(q_frame))
+        ez = np.zeros(len(z))
+        if qi == flex:
+            ez[0] = TIBIOFEMORAL_SIGN[0] * H  # q_flexion = S_0 z_0
+        else:
+            e[qi] = H
+        (_, pp, dpp, _), (_, pm, dpm, _) = points(q_frame + e, z + ez), points(q_frame - e,
+                                                                             z - ez)
+        np.testing.assert_allclose(dq[:, :, c], (pp - pm) / (2 * H), rtol=0, atol=1e-8)
+        np.testing.assert_allclose(dqz[:, :, c], (dpp - dpm) / (2 * H), rtol=0, atol=1e-8)
+    below = np.isin(lm.point_joint, lm.model.subtrees[lm.joint_ids["ankle"]])
+    assert np.abs(dqz[below][:, :, np.isin(coords, lm.tibiofemoral, invert=True)]).max() > 0.01
