@@ -251,15 +251,16 @@ def test_coupled_fallback_takes_the_analytic_jacobian():
 def test_actuated_point_derivatives(free):
     """The muscle path points in the femoral knee frame, differentiated in the actuated
     coordinates (``_actuated_point_derivatives``: ``dp/dq`` and ``d2p/dq dz``), equal central
-    differences of ``_points_in_knee``'s ``p`` and ``dp/dz`` over the hip's coordinates, knee
-    flexion (``q = S_0 z_0``), the ankle and the subtalar joint (the points below the tibia),
-    at a stance state; tolerance 1e-8 m/rad, the differences' error being ~h^2 plus
-    round-off ~1e-16 |p| / h."""
+    differences of ``_points_in_knee``'s ``p`` and ``dp/dz`` over the pelvis's coordinates
+    (which move every point with the femur: zero), the hip's, knee flexion (``q = S_0 z_0``),
+    the ankle and the subtalar joint (the points below the tibia), at a stance state;
+    tolerance 1e-8 m/rad, the differences' error being ~h^2 plus round-off ~1e-16 |p| / h."""
     knee, states = analytic_jacobian_states(frames=(4,), free=free)
     (q_frame, *_), z, _ = states[0]
     lm, frames = knee.lm, knee.frames
     data = lm.model.createData()
-    coords = np.asarray(knee.actuated)
+    pelvis = lm.model.joints[lm.joint_ids["pelvis"]]
+    coords = np.r_[np.arange(pelvis.idx_v, pelvis.idx_v + pelvis.nv), knee.actuated]
 
     def points(qf, zz):
         q, _ = knee._state(qf, zz)

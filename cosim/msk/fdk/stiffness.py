@@ -377,17 +377,18 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
     tibiofemoral ones, or of a joint neither above the femur nor below the tibia. ``data``
     holds the joint Jacobians of the state.
 
-    Knee flexion is ``z_0`` (``q = S_0 z_0``). A coordinate of a joint above the femur (hip,
-    pelvis) moves the bodies outside the femur's subtree against the femoral knee frame:
+    Knee flexion is ``z_0`` (``q = S_0 z_0``). A coordinate of the hip or a joint above it
+    (the pelvis) moves the bodies outside that joint's subtree against the femoral knee frame:
     ``dp/dq = -R_ok^T J_femur(p)[:, q]``, a femur-fixed point's world Jacobian column (none of
-    them moves with ``z``). One below the tibia (ankle, subtalar) moves its subtree's points in
-    the insert frame, ``dx/dq = R_tib^T J(p)[:, q]``, which the pose carries into the knee frame
-    by ``M(z) = K R^T(pose)``: ``dp/dq = M dx/dq``, ``d2p/dq dz_j = dM/dz_j dx/dq``."""
+    them moves with ``z``); the points inside it move with the femur (``dp/dq = 0``: a pelvis
+    coordinate moves every point of the model's bodies). One below the tibia (ankle,
+    subtalar) moves its subtree's points in the insert frame, ``dx/dq = R_tib^T J(p)[:, q]``,
+    which the pose carries into the knee frame by ``M(z) = K R^T(pose)``: ``dp/dq = M dx/dq``,
+    ``d2p/dq dz_j = dM/dz_j dx/dq``."""
     model, nz, n = lm.model, frames.nz, len(world)
     dq, dqz = np.zeros((n, 3, len(act))), np.zeros((n, 3, len(act), nz))
     r_ko = (data.oMi[frames.hip] * frames.hip_m_knee).rotation.T
     tib_rot = data.oMi[frames.tib].rotation
-    above = _subtree(model, frames.hip)
     m, dm = pose_rotation(z[:6], frames.knee_m_insert0)
     for c, qi in enumerate(act):
         owner = _owner(model, int(qi))
@@ -398,7 +399,7 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
                 TIBIOFEMORAL_SIGN[0] * d2p[:, :, 0]
             continue
         if owner in set(model.supports[frames.hip]):  # the hip or above it
-            moved = np.array([int(j) not in above for j in joints], dtype=bool)
+            moved = ~np.isin(joints, model.subtrees[owner])
             if not moved.any():
                 continue
             jac = pin.getJointJacobian(model, data, frames.hip,
