@@ -5,18 +5,23 @@ inertia and ground reaction, the button's held wrench), then the whole ``dr/dz``
 states, held and free patella, and the solver taking it where it took differences."""
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from cosim.msk.fdk.stiffness import (
+    _FIXED,
+    _TIBIAL,
     SimpleChain,
     _actuated_point_derivatives,
     _points_in_knee,
+    _wrapped,
     actuated_jacobians,
 )
 from cosim.msk.model import TIBIOFEMORAL_SIGN
+from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
 from cosim.msk.verification import (
     PatellarSpring,
@@ -286,3 +291,27 @@ def test_actuated_point_derivatives(free):
         np.testing.assert_allclose(dqz[:, :, c], (dpp - dpm) / (2 * H), rtol=0, atol=1e-8)
     below = np.isin(lm.point_joint, lm.model.subtrees[lm.joint_ids["ankle"]])
     assert np.abs(dqz[below][:, :, np.isin(coords, lm.tibiofemoral, invert=True)]).max() > 0.01
+
+
+def test_wrapped_segments_include_a_wrap_on_another_group():
+    """``_wrapped``: a segment whose ends share a group changes with the unknowns when it wraps
+    a surface on a body of another group: over a femoral cylinder with both ends on the tibia
+    it is a covered wrap, over a tibial cylinder with both ends on the femur it is not covered
+    (None); a segment across the groups without a wrap is straight, one within a group and
+    without a wrap is not changed."""
+    femur, tibia = 0, 1
+    frames = SimpleNamespace(group=np.array([_FIXED, _TIBIAL]))
+    group = np.array([_FIXED, _TIBIAL, _TIBIAL, _TIBIAL, _FIXED, _FIXED])
+
+    def lm(*wraps):
+        return SimpleNamespace(segment_from=np.array([0, 2, 4]), segment_to=np.array([1, 3, 5]),
+                               wraps=[SimpleNamespace(segment=s, joint=j, kind=WrapKind.CYLINDER)
+                                      for s, j in wraps])
+
+    on_femur = lm((1, femur))
+    straight, wraps = _wrapped(frames, on_femur, SimpleNamespace(wrap_order=(0,)), group)
+    np.testing.assert_array_equal(straight, [True, False, False])
+    assert wraps == {1: on_femur.wraps[0]}
+    none = _wrapped(frames, on_femur, SimpleNamespace(wrap_order=()), group)
+    np.testing.assert_array_equal(none[0], [True, False, False])
+    assert _wrapped(frames, lm((2, tibia)), SimpleNamespace(wrap_order=(0,)), group) is None

@@ -263,10 +263,19 @@ def _coordinate_map(knee, maps) -> NDArray[np.float64]:
     return tmap
 
 
-def _wrapped(frames, lm, geo, moved):
-    """The segments the unknowns change (``moved`` (S,)) split into straight ones (a mask) and
-    wrapped ones (``{segment: wrap}``); None if one is not covered (a wrap on a moved body,
-    several surfaces on one segment, or not a cylinder)."""
+def _wrapped(frames, lm, geo, group, active=None):
+    """The segments the unknowns change split into straight ones (a mask (S,)) and wrapped
+    ones (``{segment: wrap}``), among those ``active`` (S,) (None: all): a segment changes if
+    its end points' groups (``group`` (P,), :func:`_points_in_knee`) differ, or if it wraps a
+    surface on a body of another group than its ends'; None if one is not covered (a wrap on
+    a moved body, several surfaces on one segment, or not a cylinder)."""
+    a, b = lm.segment_from, lm.segment_to
+    moved = group[a] != group[b]
+    for k in geo.wrap_order:
+        seg = lm.wraps[k].segment
+        moved[seg] |= frames.group[lm.wraps[k].joint] != group[a[seg]]
+    if active is not None:
+        moved &= active
     straight, wraps = moved.copy(), {}
     for k in geo.wrap_order:
         seg = lm.wraps[k].segment
@@ -296,7 +305,7 @@ def _add_muscles(out, frames, lm, data, geo, tension, z) -> bool:
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     a, b = lm.segment_from, lm.segment_to
     f = tension[lm.segment_muscle]
-    split = _wrapped(frames, lm, geo, (group[a] != group[b]) & (f != 0.0))
+    split = _wrapped(frames, lm, geo, group, f != 0.0)
     if split is None:
         return False
     straight, wraps = split
@@ -463,7 +472,7 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     dq, dqz = out
     sa, sb = lm.segment_from, lm.segment_to
     per_segment = np.zeros((len(sa), len(act), nz))
-    split = _wrapped(frames, lm, geo, group[sa] != group[sb])
+    split = _wrapped(frames, lm, geo, group)
     if split is None:
         return None
     straight, wraps = split
