@@ -560,12 +560,15 @@ def fdk_patella_left_mirrors_right() -> CaseResult:
                  err, 1e-9, scale=1.0)
 
 
-def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
+def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False,
+                             flexion_coupling: bool = False):
     """The FDK knee on the generic 21-frame cycle with the analytic contacts that give their
     Jacobians (:class:`PoseSpring`, with a free patella :class:`PatellarSpring` off its rest)
     and, per frame, ``(args, z, force)``: the frame's ``(q, v, a, ground reaction)``, a state
     off the neutral pose (and off the held patellar track) and the recruited tensions there
-    (the gastrocnemii wrap the femoral cylinders at frames 0 and 9)."""
+    (the gastrocnemii wrap the femoral cylinders at frames 0 and 9). The spring gives no
+    flexion moment, or with ``flexion_coupling`` one that the secondary pose changes
+    (``K[0, 1:] = K[1:, 0]`` 10 N m/rad and 1e3 N m/m, ``K[0, 0] = 0``)."""
     from cosim.msk.dynamics import right_leg_states
     from cosim.msk.fdk import FdkSettings, build_knee
     from cosim.msk.fdk.solver import _grf_function
@@ -579,6 +582,8 @@ def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
     a = rng.normal(size=(6, 6))
     k = a @ a.T * 1e3 + np.diag([50.0, 50.0, 50.0, 2e5, 2e5, 2e5])
     k[0, :] = k[:, 0] = 0.0  # no flexion moment: the muscles carry the knee (few reserves)
+    if flexion_coupling:
+        k[0, 1:] = k[1:, 0] = [10.0, 10.0, 1e3, 1e3, 1e3]
     spring = PoseSpring(k, np.asarray(_FDK_NEUTRAL) + 1e-3)
     pf = PatellarSpring(np.array([0.01, 0.02, 0.005]), np.array([0.03, -0.01, 0.02])) \
         if free else None

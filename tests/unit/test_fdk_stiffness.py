@@ -103,8 +103,9 @@ def test_actuated_rows_derivatives(free):
     moment arms (k, m) (:meth:`FdkKnee.linearise`), the mixed Hessians of the paths in the
     actuated coordinates and ``z``, equal central differences over all state coordinates at a
     stance and a swing state (the gastrocnemii wrapping at 0), to 1e-6 of their largest
-    entries (measured ~5e-10 and ~2e-10)."""
-    knee, states = analytic_jacobian_states(frames=(0, 14), free=free)
+    entries (measured ~5e-10 and ~2e-10); the contact's flexion moment moves with the
+    secondary pose, so the flexion row's contact term is checked."""
+    knee, states = analytic_jacobian_states(frames=(0, 14), free=free, flexion_coupling=True)
     for args, z, force in states:
         knee.evaluate(*args, z, force)
         d_tau, d_arms = actuated_jacobians(knee, *args, z)
