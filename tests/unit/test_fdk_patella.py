@@ -150,7 +150,7 @@ def test_free_patella_residual_is_the_energy_gradient(pf_kind):
     z += np.r_[0, 0.02, 0.04, 1e-3, -1.5e-3, 5e-4, 0.01, -0.02, 0.03, 0.02, -0.04]
 
     def energy(zz):
-        q, _ = knee._state(lm.neutral_q(), zz)
+        q, _ = knee.configuration(lm.neutral_q(), zz)
         pin.forwardKinematics(lm.model, knee.data, q)
         st = ligament_state(knee.lm, knee.data, knee.ligaments)
         u_lig = (blankevoort_energy(st.strain, knee.ligaments.ligaments.stiffness_N,

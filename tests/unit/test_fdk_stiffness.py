@@ -76,7 +76,7 @@ def test_simple_chain_rnea_and_world_fixed_derivative():
     lm = knee.lm
     model, data = lm.model, lm.model.createData()
     chain = SimpleChain(model)
-    q, _ = knee._state(q_frame, z)
+    q, _ = knee.configuration(q_frame, z)
     pin.forwardKinematics(model, data, q)
     loads = grf(data)
     assert np.abs(loads).max() > 100.0  # a stance frame: the reaction loads the foot
@@ -269,7 +269,7 @@ def test_actuated_point_derivatives(free):
     coords = np.r_[np.arange(pelvis.idx_v, pelvis.idx_v + pelvis.nv), knee.actuated]
 
     def points(qf, zz):
-        q, _ = knee._state(qf, zz)
+        q, _ = knee.configuration(qf, zz)
         pin.computeJointJacobians(lm.model, data, q)
         world = np.array([data.oMi[int(j)].act(x)
                           for j, x in zip(lm.point_joint, lm.point_local, strict=True)])

@@ -244,9 +244,9 @@ class HeldTensions:
     held (:meth:`FdkKnee.held`), which :meth:`FdkKnee.fresh_jacobian` differentiates
     analytically."""
 
-    knee: Any
+    knee: "FdkKnee"
     args: tuple
-    force: Any
+    force: NDArray[np.float64] | None
 
     def __call__(self, z) -> Evaluation:
         return self.knee.evaluate(*self.args, z, self.force)
@@ -258,7 +258,7 @@ class RecruitedTensions:
     re-solved at every state (the coupled fallback; the evaluation carries its
     ``recruitment``), which :meth:`FdkKnee.fresh_jacobian` differentiates analytically."""
 
-    knee: Any
+    knee: "FdkKnee"
     args: tuple
 
     def __call__(self, z) -> Evaluation:
@@ -355,6 +355,12 @@ class FdkKnee:
     @property
     def patella_free(self) -> bool:
         return self.patellofemoral is not None
+
+    @property
+    def button_stiffness(self) -> bool:
+        """Whether the free patella's contact has been seen to give its ``stiffness`` (False
+        before its first evaluation and with the patella held)."""
+        return bool(self._pf_stiffness)
 
     @property
     def secant(self) -> bool:
@@ -485,7 +491,10 @@ class FdkKnee:
         return z
 
     # -- one evaluation -------------------------------------------------------------------
-    def _state(self, q_frame, z):
+    def configuration(self, q_frame, z) -> tuple[NDArray[np.float64], tuple | None]:
+        """The model's configuration ``q`` (nq,) of the frame ``q_frame`` at the state ``z``
+        and, with a free patella, the maps ``(dq_pf/dxi, dq_pf/dpose)`` of
+        :func:`cosim.msk.model.tendon_patella_q` (None held)."""
         q = np.array(q_frame)
         q[self.tf] = tibiofemoral_q(z[:6])
         maps = None
@@ -738,7 +747,7 @@ class FdkKnee:
         reaction + ligaments + patellofemoral contact) at one knee state, timed per part.
         Returns (q, maps, geo, lig, c, pfc, ext, t0)."""
         t0 = time.perf_counter()
-        q, maps = self._state(q_frame, z)
+        q, maps = self.configuration(q_frame, z)
         geo = muscle_geometry(self.lm, self.data, q, jacobians=jacobians)
         t0 = self.timer.add("dynamics", t0)
         lig = ligament_state(self.lm, self.data, self.ligaments)

@@ -42,10 +42,13 @@ a moving or conditional path point on a path the unknowns change (the generic mo
 these), and a patellofemoral contact that gives no stiffness.
 """
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from cosim.core.errors import InputError
 from cosim.msk.fdk.path_hessians import (
     euler_zxy_derivatives,
     patella_point_hessian,
@@ -59,6 +62,10 @@ from cosim.msk.model import TIBIOFEMORAL_SIGN
 from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.geometry import muscle_geometry
 from cosim.msk.muscles.wrapping import cylinder_wrap_hessian
+from cosim.msk.recruitment.optimisation import Recruitment
+
+if TYPE_CHECKING:
+    from cosim.msk.fdk.residual import FdkKnee
 
 __all__ = ["KneeFrames", "SimpleChain", "actuated_jacobians", "recruited_force_derivative",
            "rest_jacobian"]
@@ -76,9 +83,7 @@ class KneeFrames:
         self.tib, self.pat, self.hip = (lm.joint_ids[k] for k in
                                         ("tibiofemoral", "patellofemoral", "hip"))
         group = np.full(model.njoints, _FIXED)
-        for j in range(1, model.njoints):
-            if j == self.tib or group[model.parents[j]] == _TIBIAL:
-                group[j] = _TIBIAL
+        group[list(model.subtrees[self.tib])] = _TIBIAL
         if patella_free:
             group[self.pat] = _PATELLAR
         self.group = group
@@ -110,6 +115,11 @@ class SimpleChain:
     tibiofemoral x patellofemoral entries 0.87 N appeared where sibling joints have none)."""
 
     def __init__(self, model):
+        for j in range(1, model.njoints):
+            if model.joints[j].nq != model.joints[j].nv:
+                raise InputError(f"SimpleChain: joint {model.names[j]!r} has nq = "
+                                 f"{model.joints[j].nq} != nv = {model.joints[j].nv} (the "
+                                 "chain permutes q by the velocity coordinates)")
         out = pin.Model()
         out.gravity = model.gravity
         ids = np.zeros(model.njoints, dtype=np.int64)
@@ -208,7 +218,7 @@ def _bundle_forces(placed, p):
     return force, dforce / placed.slack_length_m
 
 
-def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | None:
+def rest_jacobian(knee: "FdkKnee", q_frame, v, a, grf, z, force) -> NDArray[np.float64] | None:
     """(nz, nz) ``dr/dz`` over all state coordinates less the contacts' part, at the state
     ``z`` with the recruited tensions ``force`` (m,) [N] held (None: none; the knee's fixed
     tensions act in any case); None where a path or contact is not covered (module
@@ -216,7 +226,7 @@ def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | N
     lm, frames, settings = knee.lm, knee.frames, knee.settings
     data, nz = frames.data, frames.nz
     z = np.asarray(z, dtype=float)
-    q, maps = knee._state(q_frame, z)
+    q, maps = knee.configuration(q_frame, z)
     if frames.moving_points:
         return None
     free = knee.patella_free
@@ -252,7 +262,7 @@ def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | N
     return out
 
 
-def _coordinate_map(knee, maps) -> NDArray[np.float64]:
+def _coordinate_map(knee: "FdkKnee", maps) -> NDArray[np.float64]:
     """``T = dq/dz`` (len(cols), nz) of the chain's columns (:attr:`KneeFrames.cols`): the
     tibiofemoral ``TIBIOFEMORAL_SIGN``, with a free patella ``tendon_patella_q``'s maps."""
     frames = knee.frames
@@ -361,16 +371,6 @@ def _button_smooth_part(frames, lm, pfc, z, origin) -> NDArray[np.float64]:
                                                                      d_omega))
 
 
-
-def _subtree(model, root: int) -> set[int]:
-    """The joints of ``root``'s subtree (itself included)."""
-    out = {root}
-    for j in range(root + 1, model.njoints):
-        if model.parents[j] in out:
-            out.add(j)
-    return out
-
-
 def _owner(model, index: int) -> int:
     """The joint whose velocity coordinates hold ``index``."""
     for j in range(1, model.njoints):
@@ -416,8 +416,7 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
             lin = jac[:3] + np.cross(jac[3:], world[moved] - data.oMi[frames.hip].translation)
             dq[moved, :, c] = -lin @ r_ko.T
         elif frames.group[owner] == _TIBIAL:
-            below = _subtree(model, owner)
-            for i in np.flatnonzero([int(j) in below for j in joints]):
+            for i in np.flatnonzero(np.isin(joints, model.subtrees[owner])):
                 j = int(joints[i])
                 jac = pin.getJointJacobian(model, data, j,
                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, qi]
@@ -442,7 +441,7 @@ def _mixed(p, dp, dq, dqz, a, b):
     return mixed, np.einsum("sx,sxk->sk", u, dvq)
 
 
-def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
+def actuated_jacobians(knee: "FdkKnee", q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
     """The z-derivatives of the actuated DOFs' recruitment problem at the state ``z``
     (:meth:`FdkKnee.linearise`'s ``tau`` (k,) and ``moment_arms`` (k, m)), over all state
     coordinates: ``dtau/dz`` (k, nz) [N m or N per rad or m] and ``d(moment arms)/dz``
@@ -461,7 +460,7 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     rest = rest_jacobian(knee, q_frame, v, a, grf, z, None)
     if rest is None:
         return None
-    q, maps = knee._state(q_frame, z)
+    q, maps = knee.configuration(q_frame, z)
     geo = muscle_geometry(lm, data, q, jacobians=False)
     pin.computeJointJacobians(lm.model, data, q)
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
@@ -510,7 +509,7 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     if len(flex):
         row = rest[0].copy()
         row[:6] -= knee.contact_jacobian(np.ascontiguousarray(z[:6]))[1][0]
-        if knee.patella_free and knee._pf_stiffness:
+        if knee.patella_free and knee.button_stiffness:
             row += knee.patella_part(z)[1][0]
         d_tau[flex] = TIBIOFEMORAL_SIGN[0] * row
     return d_tau, d_arms
@@ -528,7 +527,6 @@ def _cylinder_in_knee(frames, data, w, pa, pb):
     return g, h
 
 
-
 def recruited_force_derivative(recruitment, activation, moment_arms, tau, d_arms, d_tau
                                ) -> NDArray[np.float64] | None:
     """``dF/dz`` (m, nz) [N per rad or m] of the squared-criterion recruitment's tensions
@@ -544,8 +542,6 @@ def recruited_force_derivative(recruitment, activation, moment_arms, tau, d_arms
     so ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
     transpose``, and ``da_f = (2 w_f)^-1 (dA_f^T lam + A_f^T dlam)``. None for the cubed
     criterion (IPOPT)."""
-    from cosim.msk.recruitment.optimisation import Recruitment
-
     if recruitment.settings.criterion is Recruitment.ACTIVATION_CUBED:
         return None
     f0, w, r_opt = recruitment.f0, recruitment.weights, recruitment.reserve_optimal_Nm
