@@ -50,7 +50,7 @@
    residual at four generic-cycle states (frames 0, 4, 9, 14 of 21, off the neutral pose, the
    recruited tensions held; the gastrocnemii wrapping at 0 and 9), held and free patella, on
    the analytic contacts that give their Jacobians (:class:`PoseSpring`,
-   :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10); so do the
+   :class:`PatellarSpring`), to 1e-6 of its largest entry; so do the
    z-derivatives of the actuated DOFs' recruitment problem (:meth:`FdkKnee.actuated_jacobians`:
    ``tau`` and the moment arms of :meth:`FdkKnee.linearise`) at the swing state, and the
    coupled fallback's ``dr/dz`` with the recruitment inside (:meth:`FdkKnee.recruited_jacobian`)
@@ -621,8 +621,8 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
     muscles' ``F d2L/dz2`` with the gastrocnemii's cylinder wraps, the ligaments' stiffness, the
     button's held wrench, the regularisation, the contacts' Jacobians) equals central
     differences of the residual (step 1e-6) at four generic-cycle states, held and free
-    patella, to 1e-6 of its largest entry: the differences' own error is ~1e-10 of it
-    (truncation ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
+    patella, to 1e-6 of its largest entry, far above the differences' own error (truncation
+    ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
     (:meth:`FdkKnee.actuated_jacobians`) equal central differences of
     :meth:`FdkKnee.linearise`'s ``tau`` and moment arms at the swing state, to 1e-6, as does
     the coupled fallback's (:meth:`FdkKnee.recruited_jacobian`) against differences of the

@@ -45,9 +45,9 @@ def _central(fn, x, h=H):
 @pytest.mark.parametrize("wrapped", [True, False])
 def test_cylinder_wrap_hessian_is_the_differences(wrapped):
     """The gradient and Hessian of the wrapped length in its end points (6,) equal central
-    differences of :func:`cylinder_wrap`'s length and of the gradient (errors ~1e-9 of entries
-    up to ~11 /m: tolerance 1e-7 of the largest, >100x clear); a segment that misses the
-    cylinder gets the straight segment's."""
+    differences of :func:`cylinder_wrap`'s length and of the gradient (tolerance 1e-7 of the
+    largest entry, the differences' error orders below: docs/fdk.md); a segment that misses
+    the cylinder gets the straight segment's."""
     c = np.array([0.01, -0.02, 0.0])
     a = np.array([0.1, 0.2, 1.0]) / np.linalg.norm([0.1, 0.2, 1.0])
     radius = 0.02 if wrapped else 0.002
@@ -69,8 +69,8 @@ def test_simple_chain_rnea_and_world_fixed_derivative():
     """The simple-joint, depth-first chain has the model's RNEA (1e-12 N m); its ``dtau/dq``
     over the tibiofemoral and patellofemoral coordinates, with the frame's ground reaction
     fixed in the world, equals central differences of the model's RNEA with the reaction
-    re-expressed in the moved frames on every row (1e-7 of the largest entry; measured
-    ~1e-10): the ankle's rows and the tibiofemoral x patellofemoral entries (zero) included."""
+    re-expressed in the moved frames on every row (1e-7 of the largest entry): the ankle's
+    rows and the tibiofemoral x patellofemoral entries (zero) included."""
     knee, states = analytic_jacobian_states(frames=(4,), free=True)
     (q_frame, v, a, grf), z, _ = states[0]
     lm = knee.lm
@@ -103,7 +103,7 @@ def test_actuated_rows_derivatives(free):
     moment arms (k, m) (:meth:`FdkKnee.linearise`), the mixed Hessians of the paths in the
     actuated coordinates and ``z``, equal central differences over all state coordinates at a
     stance and a swing state (the gastrocnemii wrapping at 0), to 1e-6 of their largest
-    entries (measured ~5e-10 and ~2e-10); the contact's flexion moment moves with the
+    entries; the contact's flexion moment moves with the
     secondary pose, so the flexion row's contact term is checked."""
     knee, states = analytic_jacobian_states(frames=(0, 14), free=free, flexion_coupling=True)
     for args, z, force in states:
@@ -138,7 +138,7 @@ def test_muscles_at_held_tension_over_their_wraps(free):
     """The muscles' share, ``sum F d2L/dz2`` (the residual is linear in the held tensions: the
     difference of two tensions' residuals), with every muscle at 20 % of its strength, at the
     frames where the gastrocnemii wrap the femoral cylinders (0, 9) and where they do not (4):
-    1e-6 of the share's largest entry (measured ~1e-9)."""
+    1e-6 of the share's largest entry."""
     knee, states = analytic_jacobian_states(frames=(0, 4, 9), free=free)
     f = 0.2 * knee.lm.max_force_N
     assert _part(knee, states, lambda args, z, force: ((args, f), (args, None))) < 1e-6
@@ -146,7 +146,7 @@ def test_muscles_at_held_tension_over_their_wraps(free):
 
 def test_ligament_stiffness():
     """The ligaments' share, ``sum F d2l/dz2 + dF/dl dl/dz dl/dz^T`` (the residual less that of
-    bundles of zero stiffness): 1e-6 of its largest entry (measured ~1e-10)."""
+    bundles of zero stiffness): 1e-6 of its largest entry."""
     knee, states = analytic_jacobian_states(frames=(4, 14))
     stiff = knee.ligaments
     slack = replace(stiff, ligaments=stiff.ligaments.scaled_stiffness(0.0))
@@ -169,7 +169,7 @@ def test_ligament_stiffness():
 def test_inertia_and_ground_reaction(free):
     """The share of the prescribed motion's inertia and the ground reaction (the residual
     with the frame's ``v, a`` and reaction less the one at rest without it; gravity stays in
-    both): 1e-6 of its largest entry at a stance and a swing frame (measured ~1e-9)."""
+    both): 1e-6 of its largest entry at a stance and a swing frame."""
     knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
     none = np.zeros((knee.lm.model.njoints, 6))
 
@@ -183,7 +183,7 @@ def test_inertia_and_ground_reaction(free):
 def test_button_wrench_held_while_the_patella_moves():
     """With a free patella the button's share of ``dr/dz``, ``-A^T K A - (dA/dz)^T w`` (the
     residual with the spring less that with a spring of no stiffness): 1e-6 of its largest
-    entry (measured ~1e-10); the spring is far from rest, so ``w`` is not small."""
+    entry; the spring is far from rest, so ``w`` is not small."""
     knee, states = analytic_jacobian_states(frames=(4, 14), free=True)
     spring = knee.patellofemoral
     worst = 0.0
@@ -222,8 +222,7 @@ def test_recruited_jacobian_holds_the_recruitment_sensitivity(free):
     the held-tension Jacobian at the recruited tensions plus ``(dr/dF) dF_SO/dz``, the active
     set held) equals central differences of the residual with the recruitment re-solved at
     each state, at a stance and a swing state; the recruitment's share (the difference from
-    the held-tension Jacobian, entries up to 3e4) is checked to 1e-6 of its largest entry
-    (measured ~1e-8)."""
+    the held-tension Jacobian) is checked to 1e-6 of its largest entry."""
     knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
     var, rows = knee.block(None)
     for args, z, _ in states:

@@ -108,11 +108,11 @@ class SimpleChain:
 
     Why: Pinocchio's derivative holds a joint's motion subspace constant in its own
     coordinates, which a composite's is not (the rotations' columns of ``Rz Rx Ry T3`` move
-    with its translation: on the tibiofemoral composite it missed the rotation rows'
-    translation columns, 41 N at a gait state), and it takes a joint's subtree to be the
-    contiguous coordinates after it, which the lower-limb model's order (the patella between
-    the tibia and the ankle) breaks (the ankle rows' tibiofemoral columns were 0.5 N m off, and
-    tibiofemoral x patellofemoral entries 0.87 N appeared where sibling joints have none)."""
+    with its translation: on the tibiofemoral composite it misses the rotation rows'
+    translation columns), and it takes a joint's subtree to be the contiguous coordinates
+    after it, which the lower-limb model's order (the patella between the tibia and the ankle)
+    breaks (the ankle rows' tibiofemoral columns go wrong, and tibiofemoral x patellofemoral
+    entries appear where sibling joints have none); docs/fdk.md gives the errors measured."""
 
     def __init__(self, model):
         for j in range(1, model.njoints):
