@@ -1,8 +1,10 @@
 """The FDK residual's analytic Jacobian (cosim.msk.fdk.stiffness, #15): each part against
 central differences on its own (the cylinder wrap's length, the RNEA of the simple-joint chain
 with world-fixed loads, the muscles at held tension over their wraps, the ligaments, the
-inertia and ground reaction, the button's held wrench), then the whole ``dr/dz`` at gait
-states, held and free patella, and the solver taking it where it took differences."""
+inertia and ground reaction, the button's held wrench), the actuated rows' derivatives and
+the points' behind them, the coupled fallback's Jacobian, and the solver taking it where it
+took differences. The whole ``dr/dz`` at gait states, held and free patella, is the
+verification case ``fdk_analytic_jacobian`` (cosim.msk.verification)."""
 
 from dataclasses import replace
 from types import SimpleNamespace

@@ -310,7 +310,7 @@ class FdkKnee:
         self.sign = TIBIOFEMORAL_SIGN
         self.neutral = np.asarray(lm.neutral_pose, dtype=float)
         self.timer = _Timer()
-        # solver events per cycle: differenced Jacobians, coupled fallbacks
+        # solver events per cycle: differenced and analytic Jacobians, coupled fallbacks
         self.counts = {"differenced_jacobians": 0, "analytic_jacobians": 0,
                        "coupled_fallbacks": 0}
         self.jacobian: dict = {}  # LM Jacobian per block (None: all unknowns, "tf", "pf")

@@ -178,12 +178,13 @@ def cylinder_wrap_hessian(p: ArrayLike, q: ArrayLike, centre: ArrayLike, axis: A
     points ``x = (p, q)`` [m] (-, 1/m), the cylinder fixed; a straight segment's when inactive.
 
     In the plane normal to the axis (lift ``E = [e1 e2]``, projections ``p', q'``) the wrapped
-    length ``S = d_1 + arc + d_2`` has ``dS/dp' = u_1 = (p' - t_1') / d_1``: moving ``p'``
-    along the tangent lengthens ``d_1``, across it turns the tangent point by ``dphi_1 = n_1 .
-    dp' / d_1`` and the arc by as much as ``d_1`` gains, so ``d2S/dp'2 = (I - u_1 u_1^T) /
-    d_1`` (the tangent line pivots about ``t_1`` like a straight segment of length ``d_1``),
-    likewise at ``q'``, and no cross term. With the axial run ``h = (q - p) . a`` and
-    ``L = sqrt(S^2 + h^2)``: ``dL = (S dS + h dh) / L`` and
+    length ``S = d_1 + arc + d_2`` has ``dS/dp' = -u_1' = (p' - t_1') / d_1`` (``u_1'`` the
+    in-plane unit vector from ``p'`` towards the tangent point; the module docstring's ``u_1``
+    is the 3-D one): moving ``p'`` along the tangent lengthens ``d_1``, across it turns the
+    tangent point by ``dphi_1 = n_1 . dp' / d_1`` and the arc loses what ``d_1`` gains, so
+    ``d2S/dp'2 = (I - u_1' u_1'^T) / d_1`` (the tangent line pivots about ``t_1`` like a
+    straight segment of length ``d_1``), likewise at ``q'``, and no cross term. With the axial
+    run ``h = (q - p) . a`` and ``L = sqrt(S^2 + h^2)``: ``dL = (S dS + h dh) / L`` and
     ``d2L = (dS dS^T + S d2S + dh dh^T - dL dL^T) / L``."""
     w = cylinder_wrap(p, q, centre, axis, radius, side, basis)
     p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
