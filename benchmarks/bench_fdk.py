@@ -91,19 +91,15 @@ def counted_states(counter):
     """Within the block, ``counter[0]`` counts the FDK knee's state evaluations (its
     ``_passive_loads``: kinematics, muscle paths, ligaments and contacts at one state) and
     ``counter[1]`` its differenced Jacobians (``FdkKnee.differenced_jacobian``; an older
-    revision's ``solver._fd_jacobian``) and ``counter[2]`` its analytic ones
-    (``FdkKnee.analytic_jacobian``, none before it existed): a benchmark's look inside,
-    which works on an older revision's library too."""
+    revision's ``solver._fd_jacobian``): a benchmark's look inside, which works on an older
+    revision's library too. (The analytic Jacobians formed are the result's
+    ``solver_counts``: :func:`run`.)"""
     from cosim.msk.fdk import solver
     from cosim.msk.fdk.residual import FdkKnee
 
     fd = (FdkKnee, "differenced_jacobian") if hasattr(FdkKnee, "differenced_jacobian") \
         else (solver, "_fd_jacobian")
-    with contextlib.ExitStack() as stack:
-        stack.enter_context(_counted(FdkKnee, "_passive_loads", counter, 0))
-        stack.enter_context(_counted(*fd, counter, 1))
-        if hasattr(FdkKnee, "analytic_jacobian"):
-            stack.enter_context(_counted(FdkKnee, "analytic_jacobian", counter, 2))
+    with _counted(FdkKnee, "_passive_loads", counter, 0), _counted(*fd, counter, 1):
         yield
 
 
@@ -119,6 +115,8 @@ def run(implant, trial, settings, free_patella=False, msk_settings=None, start_p
     with counted_states(counts):
         res = fdk_trial(trial, implant, contact, settings, msk_settings, patellofemoral=pf,
                         start_pose=start_pose, **warm)
+    # the analytic Jacobians formed (FdkKnee.fresh_jacobian; none before session 9's)
+    counts[2] = getattr(res, "solver_counts", {}).get("analytic_jacobians", 0)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
     print(f"  ({trial.name}: wall {wall:.1f} s, process CPU {cpu:.1f} s, {counts[0]} state "
           f"evaluations, {counts[1]} differenced and {counts[2]} analytic Jacobians; the "
