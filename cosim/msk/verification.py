@@ -118,7 +118,8 @@ from cosim.msk.muscles.verification import MUSCLE_CASES
 from cosim.msk.trials.generic_gait import generic_gait
 
 __all__ = ["CASES", "CondyleContact", "GrooveContact", "PatellarSpring", "PoseSpring",
-           "analytic_jacobian_states", "drifting_cycle", "patellar_tracking_bands"]
+           "actuated_central_derivatives", "analytic_jacobian_states", "central_jacobian",
+           "drifting_cycle", "patellar_tracking_bands", "recruited_central_jacobian"]
 
 @dataclass(frozen=True)
 class CondyleContact:
@@ -615,6 +616,26 @@ def central_jacobian(knee, args, z, force, step: float = 1e-6):
     return np.array(cols).T / (2 * step)
 
 
+def actuated_central_derivatives(knee, args, z, step: float = 1e-6):
+    """``dtau/dz`` (k, nz) and ``d(moment arms)/dz`` (k, m, nz) of the actuated rows'
+    recruitment problem (:meth:`~cosim.msk.fdk.FdkKnee.linearise`) by central differences over
+    all state coordinates (step ``step`` in rad and m)."""
+    lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
+           for e in step * np.eye(len(z))]
+    return (np.stack([(p.tau - m.tau) / (2 * step) for p, m in lin], axis=-1),
+            np.stack([(p.moment_arms - m.moment_arms) / (2 * step) for p, m in lin], axis=-1))
+
+
+def recruited_central_jacobian(knee, args, z, step: float = 1e-6):
+    """``dr/dz`` (n, n) of the residual with the recruitment re-solved at each state
+    (:meth:`~cosim.msk.fdk.FdkKnee.recruited`, the coupled fallback's) over the knee's unknowns
+    by central differences (step ``step`` in rad and m)."""
+    fn = knee.recruited(args)
+    var, rows = knee.block(None)
+    return np.stack([(fn(z + e).residual[rows] - fn(z - e).residual[rows]) / (2 * step)
+                     for e in step * np.eye(len(z))[var]], axis=-1)
+
+
 def fdk_analytic_jacobian() -> list[CaseResult]:
     """The FDK residual's analytic ``dr/dz`` at held tensions (:meth:`FdkKnee.analytic_jacobian`:
     RNEA derivatives of the simple-joint chain with the ground reaction fixed in the world, the
@@ -643,10 +664,7 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                                       "the tolerance (aim <= 0.1)"))
         args, z, _ = states[-1]  # the actuated rows' derivatives at the swing state
         d_tau, d_arms = knee.actuated_jacobians(*args, z)
-        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
-               for e in 1e-6 * np.eye(len(z))]
-        fd_tau = np.stack([(p.tau - m.tau) / 2e-6 for p, m in lin], axis=-1)
-        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / 2e-6 for p, m in lin], axis=-1)
+        fd_tau, fd_arms = actuated_central_derivatives(knee, args, z)
         err = max(float(np.abs(d_tau - fd_tau).max() / np.abs(fd_tau).max()),
                   float(np.abs(d_arms - fd_arms).max() / np.abs(fd_arms).max()))
         row = check(f"fdk actuated rows' d/dz = differences ({'free' if free else 'held'} "
@@ -654,10 +672,7 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                     scale=1.0)
         rows.append(replace(row, note=f"differencing error ~1e-9; margin {row.margin:.2g} of "
                                       "the tolerance (aim <= 0.1)"))
-        fn = knee.recruited(args)  # the coupled fallback's residual, recruitment inside
-        var, res_rows = knee.block(None)
-        fd = np.stack([(fn(z + e).residual[res_rows] - fn(z - e).residual[res_rows]) / 2e-6
-                       for e in 1e-6 * np.eye(len(z))[var]], axis=-1)
+        fd = recruited_central_jacobian(knee, args, z)  # the coupled fallback's
         err = float(np.abs(knee.recruited_jacobian(*args, z) - fd).max() / np.abs(fd).max())
         row = check(f"fdk recruited Jacobian = differences ({'free' if free else 'held'} "
                     "patella)", "max |J_recruited - J_central| / max |J|", 0.0, err, 1e-6,

@@ -32,7 +32,7 @@ def _state(lm, rng):
 
 
 def _central(fn, z):
-    """(out..., 11) central differences of fn at z over the 11 coordinates."""
+    """(out..., n) central differences of fn at z (n,) (also test_fdk_stiffness's)."""
     cols = []
     for j in range(len(z)):
         e = np.zeros(len(z))

@@ -27,21 +27,12 @@ from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.wrapping import cylinder_wrap, cylinder_wrap_hessian
 from cosim.msk.verification import (
     PatellarSpring,
+    actuated_central_derivatives,
     analytic_jacobian_states,
     central_jacobian,
+    recruited_central_jacobian,
 )
-
-H = 1e-6  # central-difference step [rad, m]: truncation ~h^2, round-off ~1e-16 |f| / h
-
-
-def _central(fn, x, h=H):
-    """(out..., n) central differences of fn at x."""
-    cols = []
-    for j in range(len(x)):
-        e = np.zeros(len(x))
-        e[j] = h
-        cols.append((np.asarray(fn(x + e)) - np.asarray(fn(x - e))) / (2 * h))
-    return np.stack(cols, axis=-1)
+from tests.unit.test_fdk_path_hessians import H, _central
 
 
 @pytest.mark.parametrize("wrapped", [True, False])
@@ -111,28 +102,33 @@ def test_actuated_rows_derivatives(free):
     for args, z, force in states:
         knee.evaluate(*args, z, force)
         d_tau, d_arms = actuated_jacobians(knee, *args, z)
-        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
-               for e in H * np.eye(len(z))]
-        fd_tau = np.stack([(p.tau - m.tau) / (2 * H) for p, m in lin], axis=-1)
-        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / (2 * H) for p, m in lin], axis=-1)
+        fd_tau, fd_arms = actuated_central_derivatives(knee, args, z, H)
         assert np.abs(fd_arms).max() > 0.5
         np.testing.assert_allclose(d_tau, fd_tau, rtol=0, atol=1e-6 * np.abs(fd_tau).max())
         np.testing.assert_allclose(d_arms, fd_arms, rtol=0, atol=1e-6 * np.abs(fd_arms).max())
 
 
-def _part(knee, states, change, free=False):
+def _part(knee, states, change, floor=1.0):
     """Largest error of the analytic Jacobian's share of one part, relative to the part's
-    largest entry, over the states: ``change(args, z, force)`` gives the two (args, force)
-    whose residuals differ by the part."""
+    largest entry (above ``floor``), over the states: ``change`` is two callables
+    ``(args, z, force) -> (args, force)`` (either may also swap a component of the knee) that
+    give the residual with the part and without it."""
     worst = 0.0
     for args, z, force in states:
-        (a1, f1), (a0, f0) = change(args, z, force)
-        knee.evaluate(*a1, z, f1)
-        ana = knee.analytic_jacobian(*a1, z, f1) - knee.analytic_jacobian(*a0, z, f0)
-        fd = central_jacobian(knee, a1, z, f1) - central_jacobian(knee, a0, z, f0)
-        assert np.abs(fd).max() > 1.0
-        worst = max(worst, float(np.abs(ana - fd).max() / np.abs(fd).max()))
+        jac, fd = [], []
+        for variant in change:
+            a, f = variant(args, z, force)
+            knee.evaluate(*a, z, f)  # the button's stiffness is known after one
+            jac.append(knee.analytic_jacobian(*a, z, f))
+            fd.append(central_jacobian(knee, a, z, f, H))
+        share = fd[0] - fd[1]
+        assert np.abs(share).max() > floor
+        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
     return worst
+
+
+def _unchanged(args, z, force):
+    return args, force
 
 
 @pytest.mark.parametrize("free", [False, True])
@@ -143,7 +139,8 @@ def test_muscles_at_held_tension_over_their_wraps(free):
     1e-6 of the share's largest entry."""
     knee, states = analytic_jacobian_states(frames=(0, 4, 9), free=free)
     f = 0.2 * knee.lm.max_force_N
-    assert _part(knee, states, lambda args, z, force: ((args, f), (args, None))) < 1e-6
+    assert _part(knee, states, (lambda args, z, force: (args, f),
+                                lambda args, z, force: (args, None))) < 1e-6
 
 
 def test_ligament_stiffness():
@@ -152,19 +149,14 @@ def test_ligament_stiffness():
     knee, states = analytic_jacobian_states(frames=(4, 14))
     stiff = knee.ligaments
     slack = replace(stiff, ligaments=stiff.ligaments.scaled_stiffness(0.0))
-    worst = 0.0
-    for args, z, force in states:
-        jac, fd = [], []
-        for placed in (stiff, slack):
+
+    def with_ligaments(placed):
+        def variant(args, z, force):
             knee.ligaments = placed
-            knee.evaluate(*args, z, force)
-            jac.append(knee.analytic_jacobian(*args, z, force))
-            fd.append(central_jacobian(knee, args, z, force))
-        knee.ligaments = stiff
-        share = fd[0] - fd[1]
-        assert np.abs(share).max() > 100.0
-        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
-    assert worst < 1e-6
+            return args, force
+        return variant
+
+    assert _part(knee, states, (with_ligaments(stiff), with_ligaments(slack)), 100.0) < 1e-6
 
 
 @pytest.mark.parametrize("free", [False, True])
@@ -175,11 +167,11 @@ def test_inertia_and_ground_reaction(free):
     knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
     none = np.zeros((knee.lm.model.njoints, 6))
 
-    def change(args, z, force):
+    def at_rest(args, z, force):
         q, v, a, _ = args
-        return (args, force), ((q, 0 * v, 0 * a, lambda data: none), force)
+        return (q, 0 * v, 0 * a, lambda data: none), force
 
-    assert _part(knee, states, change) < 1e-6
+    assert _part(knee, states, (_unchanged, at_rest)) < 1e-6
 
 
 def test_button_wrench_held_while_the_patella_moves():
@@ -188,21 +180,18 @@ def test_button_wrench_held_while_the_patella_moves():
     entry; the spring is far from rest, so ``w`` is not small."""
     knee, states = analytic_jacobian_states(frames=(4, 14), free=True)
     spring = knee.patellofemoral
-    worst = 0.0
-    for args, z, force in states:
-        jac, fd = [], []
-        for pf in (spring, PatellarSpring(spring.x_b, spring.y0, k=0.0)):
+
+    def with_button(pf):
+        def variant(args, z, force):
             knee.patellofemoral = pf
             knee._pf_results.clear()
             knee._pf_parts.clear()
-            knee.evaluate(*args, z, force)
-            jac.append(knee.analytic_jacobian(*args, z, force))
-            fd.append(central_jacobian(knee, args, z, force))
-        knee.patellofemoral = spring
-        share = fd[0] - fd[1]
-        assert np.abs(share).max() > 10.0
-        worst = max(worst, float(np.abs(jac[0] - jac[1] - share).max() / np.abs(share).max()))
-    assert worst < 1e-6
+            return args, force
+        return variant
+
+    assert _part(knee, states, (with_button(spring),
+                                with_button(PatellarSpring(spring.x_b, spring.y0, k=0.0))),
+                 10.0) < 1e-6
 
 
 def test_solver_takes_the_analytic_jacobian():
@@ -226,15 +215,11 @@ def test_recruited_jacobian_holds_the_recruitment_sensitivity(free):
     each state, at a stance and a swing state; the recruitment's share (the difference from
     the held-tension Jacobian) is checked to 1e-6 of its largest entry."""
     knee, states = analytic_jacobian_states(frames=(4, 14), free=free)
-    var, rows = knee.block(None)
     for args, z, _ in states:
-        fn = knee.recruited(args)
-        ev = fn(z)
+        ev = knee.recruited(args)(z)
         jac = knee.recruited_jacobian(*args, z)
         held = knee.analytic_jacobian(*args, z, ev.recruitment.force_N)
-        fd = np.stack([(fn(z + e).residual[rows] - fn(z - e).residual[rows]) / (2 * H)
-                       for e in H * np.eye(len(z))[var]], axis=-1)
-        share = fd - held
+        share = recruited_central_jacobian(knee, args, z, H) - held
         assert np.abs(share).max() > 10.0
         np.testing.assert_allclose(jac - held, share, rtol=0, atol=1e-6 * np.abs(share).max())
 
