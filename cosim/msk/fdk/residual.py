@@ -443,9 +443,11 @@ class FdkKnee:
             return None
         lin = self.linearise(q_frame, v, a, grf, z)
         sol = self.recruitment.solve(lin.moment_arms, lin.tau)
+        if not sol.success:
+            return None
         held = self.analytic_jacobian(q_frame, v, a, grf, z, sol.force_N, block)
-        act = self.actuated_jacobians(q_frame, v, a, grf, z)
-        if not sol.success or held is None or act is None:
+        act = None if held is None else self.actuated_jacobians(q_frame, v, a, grf, z)
+        if act is None:
             return None
         d_force = recruited_force_derivative(self.recruitment, sol.activation,
                                              lin.moment_arms, lin.tau, act[1], act[0])

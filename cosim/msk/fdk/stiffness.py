@@ -223,6 +223,14 @@ def rest_jacobian(knee: "FdkKnee", q_frame, v, a, grf, z, force) -> NDArray[np.f
     ``z`` with the recruited tensions ``force`` (m,) [N] held (None: none; the knee's fixed
     tensions act in any case); None where a path or contact is not covered (module
     docstring)."""
+    parts = _rest_parts(knee, q_frame, v, a, grf, z, force)
+    return None if parts is None else parts[0]
+
+
+def _rest_parts(knee, q_frame, v, a, grf, z, force):
+    """:func:`rest_jacobian` and the state's parts it was formed from, which
+    :func:`actuated_jacobians` reuses: ``(dr/dz, q, maps, geometry, dtau/dq)``; None where not
+    covered."""
     lm, frames, settings = knee.lm, knee.frames, knee.settings
     data, nz = frames.data, frames.nz
     z = np.asarray(z, dtype=float)
@@ -259,7 +267,7 @@ def rest_jacobian(knee: "FdkKnee", q_frame, v, a, grf, z, force) -> NDArray[np.f
     out[SECONDARY, SECONDARY] += settings.regularisation
     if free:
         out[6:11, 6:11] += settings.regularisation_Nm_per_rad * np.eye(5)
-    return out
+    return out, q, maps, geo, dtau
 
 
 def _coordinate_map(knee: "FdkKnee", maps) -> NDArray[np.float64]:
@@ -457,11 +465,10 @@ def actuated_jacobians(knee: "FdkKnee", q_frame, v, a, grf, z) -> tuple[NDArray,
     lm, frames = knee.lm, knee.frames
     data, nz, act = frames.data, frames.nz, knee.actuated
     z = np.asarray(z, dtype=float)
-    rest = rest_jacobian(knee, q_frame, v, a, grf, z, None)
-    if rest is None:
+    parts = _rest_parts(knee, q_frame, v, a, grf, z, None)
+    if parts is None:
         return None
-    q, maps = knee.configuration(q_frame, z)
-    geo = muscle_geometry(lm, data, q, jacobians=False)
+    rest, q, maps, geo, dtau = parts
     pin.computeJointJacobians(lm.model, data, q)
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     out = _actuated_point_derivatives(frames, lm, data, lm.point_joint, geo.points, z, dp,
@@ -486,7 +493,6 @@ def actuated_jacobians(knee: "FdkKnee", q_frame, v, a, grf, z) -> tuple[NDArray,
         per_segment[s] = _mixed(p, dp, dq, dqz, sa[s], sb[s])[0]
     d_arms = -np.einsum("is,skn->kin", lm.segment_matrix, per_segment)
     # tau: the RNEA through T, the ligaments and the fixed tensions
-    _, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), frames.cols)
     d_tau = dtau[act] @ _coordinate_map(knee, maps)
     if knee.fixed_force is not None:
         d_tau -= np.einsum("i,kin->kn", knee.fixed_force, d_arms)
