@@ -449,8 +449,8 @@ class FdkKnee:
         act = None if held is None else self.actuated_jacobians(q_frame, v, a, grf, z)
         if act is None:
             return None
-        d_force = recruited_force_derivative(self.recruitment, sol.activation,
-                                             lin.moment_arms, lin.tau, act[1], act[0])
+        d_force = recruited_force_derivative(self.recruitment, sol, lin.moment_arms, act[1],
+                                             act[0])
         if d_force is None:
             return None
         var, rows = self.block(block)

@@ -533,32 +533,34 @@ def _cylinder_in_knee(frames, data, w, pa, pb):
     return g, h
 
 
-def recruited_force_derivative(recruitment, activation, moment_arms, tau, d_arms, d_tau
+def recruited_force_derivative(recruitment, solution, moment_arms, d_arms, d_tau
                                ) -> NDArray[np.float64] | None:
     """``dF/dz`` (m, nz) [N per rad or m] of the squared-criterion recruitment's tensions
-    ``F = F0 a`` when its problem moves with the state: ``moment_arms`` (k, m), ``tau`` (k,)
-    and their derivatives ``d_arms`` (k, m, nz), ``d_tau`` (k, nz) (:func:`actuated_jacobians`),
-    at its solution ``activation`` (m,), the activations at their bounds held (the active set
-    fixed).
+    ``F = F0 a`` when its problem moves with the state: ``moment_arms`` (k, m) and the
+    derivatives ``d_arms`` (k, m, nz) of them and ``d_tau`` (k, nz) of its ``tau``
+    (:func:`actuated_jacobians`), at its ``solution`` (a
+    :class:`~cosim.msk.recruitment.optimisation.FrameSolution`: activations (m,), reserves
+    (k,) [N m]), the activations at their bounds held (the active set fixed).
 
     On the free muscles ``f`` (``0 < a < 1``; the reserves are always free), with
     ``A = R diag(F0)`` and ``b`` the muscles at a bound, the optimum is
     ``a_f = (2 w_f)^-1 A_f^T lam``, ``S lam = tau - A_b a_b``,
-    ``S = A_f (2 w_f)^-1 A_f^T + diag(r_opt^2 / 2)`` (:mod:`cosim.msk.recruitment.active_set`);
-    so ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
+    ``S = A_f (2 w_f)^-1 A_f^T + diag(r_opt^2 / 2)`` (:mod:`cosim.msk.recruitment.active_set`),
+    and the free reserves give the multiplier, ``r = (r_opt^2 / 2) lam``; so
+    ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
     transpose``, and ``da_f = (2 w_f)^-1 (dA_f^T lam + A_f^T dlam)``. None for the cubed
     criterion (IPOPT)."""
     if recruitment.settings.criterion is Recruitment.ACTIVATION_CUBED:
         return None
     f0, w, r_opt = recruitment.f0, recruitment.weights, recruitment.reserve_optimal_Nm
-    a = np.asarray(activation, dtype=float)
+    a = np.asarray(solution.activation, dtype=float)
     free = (a > 0.0) & (a < 1.0)
     amat = np.asarray(moment_arms, dtype=float) * f0
     da = np.asarray(d_arms, dtype=float) * f0[None, :, None]
     inv_h = 1.0 / (2.0 * w[free])
     af, daf, dab = amat[:, free], da[:, free], da[:, ~free]
     s = (af * inv_h) @ af.T + np.diag(r_opt ** 2 / 2.0)
-    lam = np.linalg.solve(s, np.asarray(tau, dtype=float) - amat[:, ~free] @ a[~free])
+    lam = 2.0 * np.asarray(solution.reserve_Nm, dtype=float) / r_opt ** 2
     ds = np.einsum("kin,i,li->kln", daf, inv_h, af)
     ds = ds + ds.transpose(1, 0, 2)
     rhs = np.asarray(d_tau, dtype=float) - np.einsum("kin,i->kn", dab, a[~free]) \
