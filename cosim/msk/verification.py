@@ -50,7 +50,7 @@
    residual at four generic-cycle states (frames 0, 4, 9, 14 of 21, off the neutral pose, the
    recruited tensions held; the gastrocnemii wrapping at 0 and 9), held and free patella, on
    the analytic contacts that give their Jacobians (:class:`PoseSpring`,
-   :class:`PatellarSpring`), to 1e-6 of its largest entry (measured ~1e-10); so do the
+   :class:`PatellarSpring`), to 1e-6 of its largest entry; so do the
    z-derivatives of the actuated DOFs' recruitment problem (:meth:`FdkKnee.actuated_jacobians`:
    ``tau`` and the moment arms of :meth:`FdkKnee.linearise`) at the swing state, and the
    coupled fallback's ``dr/dz`` with the recruitment inside (:meth:`FdkKnee.recruited_jacobian`)
@@ -118,7 +118,8 @@ from cosim.msk.muscles.verification import MUSCLE_CASES
 from cosim.msk.trials.generic_gait import generic_gait
 
 __all__ = ["CASES", "CondyleContact", "GrooveContact", "PatellarSpring", "PoseSpring",
-           "analytic_jacobian_states", "drifting_cycle", "patellar_tracking_bands"]
+           "actuated_central_derivatives", "analytic_jacobian_states", "central_jacobian",
+           "drifting_cycle", "patellar_tracking_bands", "recruited_central_jacobian"]
 
 @dataclass(frozen=True)
 class CondyleContact:
@@ -560,12 +561,15 @@ def fdk_patella_left_mirrors_right() -> CaseResult:
                  err, 1e-9, scale=1.0)
 
 
-def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
+def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False,
+                             flexion_coupling: bool = False):
     """The FDK knee on the generic 21-frame cycle with the analytic contacts that give their
     Jacobians (:class:`PoseSpring`, with a free patella :class:`PatellarSpring` off its rest)
     and, per frame, ``(args, z, force)``: the frame's ``(q, v, a, ground reaction)``, a state
     off the neutral pose (and off the held patellar track) and the recruited tensions there
-    (the gastrocnemii wrap the femoral cylinders at frames 0 and 9)."""
+    (the gastrocnemii wrap the femoral cylinders at frames 0 and 9). The spring gives no
+    flexion moment, or with ``flexion_coupling`` one that the secondary pose changes
+    (``K[0, 1:] = K[1:, 0]`` 10 N m/rad and 1e3 N m/m, ``K[0, 0] = 0``)."""
     from cosim.msk.dynamics import right_leg_states
     from cosim.msk.fdk import FdkSettings, build_knee
     from cosim.msk.fdk.solver import _grf_function
@@ -579,6 +583,8 @@ def analytic_jacobian_states(frames=(0, 4, 9, 14), free: bool = False):
     a = rng.normal(size=(6, 6))
     k = a @ a.T * 1e3 + np.diag([50.0, 50.0, 50.0, 2e5, 2e5, 2e5])
     k[0, :] = k[:, 0] = 0.0  # no flexion moment: the muscles carry the knee (few reserves)
+    if flexion_coupling:
+        k[0, 1:] = k[1:, 0] = [10.0, 10.0, 1e3, 1e3, 1e3]
     spring = PoseSpring(k, np.asarray(_FDK_NEUTRAL) + 1e-3)
     pf = PatellarSpring(np.array([0.01, 0.02, 0.005]), np.array([0.03, -0.01, 0.02])) \
         if free else None
@@ -610,14 +616,34 @@ def central_jacobian(knee, args, z, force, step: float = 1e-6):
     return np.array(cols).T / (2 * step)
 
 
+def actuated_central_derivatives(knee, args, z, step: float = 1e-6):
+    """``dtau/dz`` (k, nz) and ``d(moment arms)/dz`` (k, m, nz) of the actuated rows'
+    recruitment problem (:meth:`~cosim.msk.fdk.FdkKnee.linearise`) by central differences over
+    all state coordinates (step ``step`` in rad and m)."""
+    lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
+           for e in step * np.eye(len(z))]
+    return (np.stack([(p.tau - m.tau) / (2 * step) for p, m in lin], axis=-1),
+            np.stack([(p.moment_arms - m.moment_arms) / (2 * step) for p, m in lin], axis=-1))
+
+
+def recruited_central_jacobian(knee, args, z, step: float = 1e-6):
+    """``dr/dz`` (n, n) of the residual with the recruitment re-solved at each state
+    (:meth:`~cosim.msk.fdk.FdkKnee.recruited`, the coupled fallback's) over the knee's unknowns
+    by central differences (step ``step`` in rad and m)."""
+    fn = knee.recruited(args)
+    var, rows = knee.block(None)
+    return np.stack([(fn(z + e).residual[rows] - fn(z - e).residual[rows]) / (2 * step)
+                     for e in step * np.eye(len(z))[var]], axis=-1)
+
+
 def fdk_analytic_jacobian() -> list[CaseResult]:
     """The FDK residual's analytic ``dr/dz`` at held tensions (:meth:`FdkKnee.analytic_jacobian`:
     RNEA derivatives of the simple-joint chain with the ground reaction fixed in the world, the
     muscles' ``F d2L/dz2`` with the gastrocnemii's cylinder wraps, the ligaments' stiffness, the
     button's held wrench, the regularisation, the contacts' Jacobians) equals central
     differences of the residual (step 1e-6) at four generic-cycle states, held and free
-    patella, to 1e-6 of its largest entry: the differences' own error is ~1e-10 of it
-    (truncation ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
+    patella, to 1e-6 of its largest entry, far above the differences' own error (truncation
+    ~h^2, round-off ~1e-16 |r| / h); and the actuated rows' z-derivatives
     (:meth:`FdkKnee.actuated_jacobians`) equal central differences of
     :meth:`FdkKnee.linearise`'s ``tau`` and moment arms at the swing state, to 1e-6, as does
     the coupled fallback's (:meth:`FdkKnee.recruited_jacobian`) against differences of the
@@ -638,10 +664,7 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                                       "the tolerance (aim <= 0.1)"))
         args, z, _ = states[-1]  # the actuated rows' derivatives at the swing state
         d_tau, d_arms = knee.actuated_jacobians(*args, z)
-        lin = [(knee.linearise(*args, z + e), knee.linearise(*args, z - e))
-               for e in 1e-6 * np.eye(len(z))]
-        fd_tau = np.stack([(p.tau - m.tau) / 2e-6 for p, m in lin], axis=-1)
-        fd_arms = np.stack([(p.moment_arms - m.moment_arms) / 2e-6 for p, m in lin], axis=-1)
+        fd_tau, fd_arms = actuated_central_derivatives(knee, args, z)
         err = max(float(np.abs(d_tau - fd_tau).max() / np.abs(fd_tau).max()),
                   float(np.abs(d_arms - fd_arms).max() / np.abs(fd_arms).max()))
         row = check(f"fdk actuated rows' d/dz = differences ({'free' if free else 'held'} "
@@ -649,10 +672,7 @@ def fdk_analytic_jacobian() -> list[CaseResult]:
                     scale=1.0)
         rows.append(replace(row, note=f"differencing error ~1e-9; margin {row.margin:.2g} of "
                                       "the tolerance (aim <= 0.1)"))
-        fn = knee.recruited(args)  # the coupled fallback's residual, recruitment inside
-        var, res_rows = knee.block(None)
-        fd = np.stack([(fn(z + e).residual[res_rows] - fn(z - e).residual[res_rows]) / 2e-6
-                       for e in 1e-6 * np.eye(len(z))[var]], axis=-1)
+        fd = recruited_central_jacobian(knee, args, z)  # the coupled fallback's
         err = float(np.abs(knee.recruited_jacobian(*args, z) - fd).max() / np.abs(fd).max())
         row = check(f"fdk recruited Jacobian = differences ({'free' if free else 'held'} "
                     "patella)", "max |J_recruited - J_central| / max |J|", 0.0, err, 1e-6,

@@ -244,9 +244,9 @@ class HeldTensions:
     held (:meth:`FdkKnee.held`), which :meth:`FdkKnee.fresh_jacobian` differentiates
     analytically."""
 
-    knee: Any
+    knee: "FdkKnee"
     args: tuple
-    force: Any
+    force: NDArray[np.float64] | None
 
     def __call__(self, z) -> Evaluation:
         return self.knee.evaluate(*self.args, z, self.force)
@@ -258,7 +258,7 @@ class RecruitedTensions:
     re-solved at every state (the coupled fallback; the evaluation carries its
     ``recruitment``), which :meth:`FdkKnee.fresh_jacobian` differentiates analytically."""
 
-    knee: Any
+    knee: "FdkKnee"
     args: tuple
 
     def __call__(self, z) -> Evaluation:
@@ -360,6 +360,12 @@ class FdkKnee:
         return self.patellofemoral is not None
 
     @property
+    def button_stiffness(self) -> bool:
+        """Whether the free patella's contact has been seen to give its ``stiffness`` (False
+        before its first evaluation and with the patella held)."""
+        return bool(self._pf_stiffness)
+
+    @property
     def secant(self) -> bool:
         """Whether the solves update their Jacobians by the secant rule
         (:meth:`secant_jacobian`): with a differentiable tibiofemoral contact and
@@ -440,12 +446,14 @@ class FdkKnee:
             return None
         lin = self.linearise(q_frame, v, a, grf, z)
         sol = self.recruitment.solve(lin.moment_arms, lin.tau)
-        held = self.analytic_jacobian(q_frame, v, a, grf, z, sol.force_N, block)
-        act = self.actuated_jacobians(q_frame, v, a, grf, z)
-        if not sol.success or held is None or act is None:
+        if not sol.success:
             return None
-        d_force = recruited_force_derivative(self.recruitment, sol.activation,
-                                             lin.moment_arms, lin.tau, act[1], act[0])
+        held = self.analytic_jacobian(q_frame, v, a, grf, z, sol.force_N, block)
+        act = None if held is None else self.actuated_jacobians(q_frame, v, a, grf, z)
+        if act is None:
+            return None
+        d_force = recruited_force_derivative(self.recruitment, sol, lin.moment_arms, act[1],
+                                             act[0])
         if d_force is None:
             return None
         var, rows = self.block(block)
@@ -488,7 +496,10 @@ class FdkKnee:
         return z
 
     # -- one evaluation -------------------------------------------------------------------
-    def _state(self, q_frame, z):
+    def configuration(self, q_frame, z) -> tuple[NDArray[np.float64], tuple | None]:
+        """The model's configuration ``q`` (nq,) of the frame ``q_frame`` at the state ``z``
+        and, with a free patella, the maps ``(dq_pf/dxi, dq_pf/dpose)`` of
+        :func:`cosim.msk.model.tendon_patella_q` (None held)."""
         q = np.array(q_frame)
         q[self.tf] = tibiofemoral_q(z[:6])
         maps = None
@@ -741,7 +752,7 @@ class FdkKnee:
         reaction + ligaments + patellofemoral contact) at one knee state, timed per part.
         Returns (q, maps, geo, lig, c, pfc, ext, t0)."""
         t0 = time.perf_counter()
-        q, maps = self._state(q_frame, z)
+        q, maps = self.configuration(q_frame, z)
         geo = muscle_geometry(self.lm, self.data, q, jacobians=jacobians)
         t0 = self.timer.add("dynamics", t0)
         lig = ligament_state(self.lm, self.data, self.ligaments)

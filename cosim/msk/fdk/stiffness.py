@@ -42,10 +42,13 @@ a moving or conditional path point on a path the unknowns change (the generic mo
 these), and a patellofemoral contact that gives no stiffness.
 """
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from cosim.core.errors import InputError
 from cosim.msk.fdk.path_hessians import (
     euler_zxy_derivatives,
     patella_point_hessian,
@@ -59,6 +62,10 @@ from cosim.msk.model import TIBIOFEMORAL_SIGN
 from cosim.msk.model_description import WrapKind
 from cosim.msk.muscles.geometry import muscle_geometry
 from cosim.msk.muscles.wrapping import cylinder_wrap_hessian
+from cosim.msk.recruitment.optimisation import Recruitment
+
+if TYPE_CHECKING:
+    from cosim.msk.fdk.residual import FdkKnee
 
 __all__ = ["KneeFrames", "SimpleChain", "actuated_jacobians", "recruited_force_derivative",
            "rest_jacobian"]
@@ -76,9 +83,7 @@ class KneeFrames:
         self.tib, self.pat, self.hip = (lm.joint_ids[k] for k in
                                         ("tibiofemoral", "patellofemoral", "hip"))
         group = np.full(model.njoints, _FIXED)
-        for j in range(1, model.njoints):
-            if j == self.tib or group[model.parents[j]] == _TIBIAL:
-                group[j] = _TIBIAL
+        group[list(model.subtrees[self.tib])] = _TIBIAL
         if patella_free:
             group[self.pat] = _PATELLAR
         self.group = group
@@ -103,13 +108,18 @@ class SimpleChain:
 
     Why: Pinocchio's derivative holds a joint's motion subspace constant in its own
     coordinates, which a composite's is not (the rotations' columns of ``Rz Rx Ry T3`` move
-    with its translation: on the tibiofemoral composite it missed the rotation rows'
-    translation columns, 41 N at a gait state), and it takes a joint's subtree to be the
-    contiguous coordinates after it, which the lower-limb model's order (the patella between
-    the tibia and the ankle) breaks (the ankle rows' tibiofemoral columns were 0.5 N m off, and
-    tibiofemoral x patellofemoral entries 0.87 N appeared where sibling joints have none)."""
+    with its translation: on the tibiofemoral composite it misses the rotation rows'
+    translation columns), and it takes a joint's subtree to be the contiguous coordinates
+    after it, which the lower-limb model's order (the patella between the tibia and the ankle)
+    breaks (the ankle rows' tibiofemoral columns go wrong, and tibiofemoral x patellofemoral
+    entries appear where sibling joints have none); docs/fdk.md gives the errors measured."""
 
     def __init__(self, model):
+        for j in range(1, model.njoints):
+            if model.joints[j].nq != model.joints[j].nv:
+                raise InputError(f"SimpleChain: joint {model.names[j]!r} has nq = "
+                                 f"{model.joints[j].nq} != nv = {model.joints[j].nv} (the "
+                                 "chain permutes q by the velocity coordinates)")
         out = pin.Model()
         out.gravity = model.gravity
         ids = np.zeros(model.njoints, dtype=np.int64)
@@ -208,15 +218,23 @@ def _bundle_forces(placed, p):
     return force, dforce / placed.slack_length_m
 
 
-def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | None:
+def rest_jacobian(knee: "FdkKnee", q_frame, v, a, grf, z, force) -> NDArray[np.float64] | None:
     """(nz, nz) ``dr/dz`` over all state coordinates less the contacts' part, at the state
     ``z`` with the recruited tensions ``force`` (m,) [N] held (None: none; the knee's fixed
     tensions act in any case); None where a path or contact is not covered (module
     docstring)."""
+    parts = _rest_parts(knee, q_frame, v, a, grf, z, force)
+    return None if parts is None else parts[0]
+
+
+def _rest_parts(knee, q_frame, v, a, grf, z, force):
+    """:func:`rest_jacobian` and the state's parts it was formed from, which
+    :func:`actuated_jacobians` reuses: ``(dr/dz, q, maps, geometry, dtau/dq)``; None where not
+    covered."""
     lm, frames, settings = knee.lm, knee.frames, knee.settings
     data, nz = frames.data, frames.nz
     z = np.asarray(z, dtype=float)
-    q, maps = knee._state(q_frame, z)
+    q, maps = knee.configuration(q_frame, z)
     if frames.moving_points:
         return None
     free = knee.patella_free
@@ -249,10 +267,10 @@ def rest_jacobian(knee, q_frame, v, a, grf, z, force) -> NDArray[np.float64] | N
     out[SECONDARY, SECONDARY] += settings.regularisation
     if free:
         out[6:11, 6:11] += settings.regularisation_Nm_per_rad * np.eye(5)
-    return out
+    return out, q, maps, geo, dtau
 
 
-def _coordinate_map(knee, maps) -> NDArray[np.float64]:
+def _coordinate_map(knee: "FdkKnee", maps) -> NDArray[np.float64]:
     """``T = dq/dz`` (len(cols), nz) of the chain's columns (:attr:`KneeFrames.cols`): the
     tibiofemoral ``TIBIOFEMORAL_SIGN``, with a free patella ``tendon_patella_q``'s maps."""
     frames = knee.frames
@@ -263,10 +281,19 @@ def _coordinate_map(knee, maps) -> NDArray[np.float64]:
     return tmap
 
 
-def _wrapped(frames, lm, geo, moved):
-    """The segments the unknowns change (``moved`` (S,)) split into straight ones (a mask) and
-    wrapped ones (``{segment: wrap}``); None if one is not covered (a wrap on a moved body,
-    several surfaces on one segment, or not a cylinder)."""
+def _wrapped(frames, lm, geo, group, active=None):
+    """The segments the unknowns change split into straight ones (a mask (S,)) and wrapped
+    ones (``{segment: wrap}``), among those ``active`` (S,) (None: all): a segment changes if
+    its end points' groups (``group`` (P,), :func:`_points_in_knee`) differ, or if it wraps a
+    surface on a body of another group than its ends'; None if one is not covered (a wrap on
+    a moved body, several surfaces on one segment, or not a cylinder)."""
+    a, b = lm.segment_from, lm.segment_to
+    moved = group[a] != group[b]
+    for k in geo.wrap_order:
+        seg = lm.wraps[k].segment
+        moved[seg] |= frames.group[lm.wraps[k].joint] != group[a[seg]]
+    if active is not None:
+        moved &= active
     straight, wraps = moved.copy(), {}
     for k in geo.wrap_order:
         seg = lm.wraps[k].segment
@@ -296,7 +323,7 @@ def _add_muscles(out, frames, lm, data, geo, tension, z) -> bool:
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     a, b = lm.segment_from, lm.segment_to
     f = tension[lm.segment_muscle]
-    split = _wrapped(frames, lm, geo, (group[a] != group[b]) & (f != 0.0))
+    split = _wrapped(frames, lm, geo, group, f != 0.0)
     if split is None:
         return False
     straight, wraps = split
@@ -352,16 +379,6 @@ def _button_smooth_part(frames, lm, pfc, z, origin) -> NDArray[np.float64]:
                                                                      d_omega))
 
 
-
-def _subtree(model, root: int) -> set[int]:
-    """The joints of ``root``'s subtree (itself included)."""
-    out = {root}
-    for j in range(root + 1, model.njoints):
-        if model.parents[j] in out:
-            out.add(j)
-    return out
-
-
 def _owner(model, index: int) -> int:
     """The joint whose velocity coordinates hold ``index``."""
     for j in range(1, model.njoints):
@@ -377,17 +394,18 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
     tibiofemoral ones, or of a joint neither above the femur nor below the tibia. ``data``
     holds the joint Jacobians of the state.
 
-    Knee flexion is ``z_0`` (``q = S_0 z_0``). A coordinate of a joint above the femur (hip,
-    pelvis) moves the bodies outside the femur's subtree against the femoral knee frame:
+    Knee flexion is ``z_0`` (``q = S_0 z_0``). A coordinate of the hip or a joint above it
+    (the pelvis) moves the bodies outside that joint's subtree against the femoral knee frame:
     ``dp/dq = -R_ok^T J_femur(p)[:, q]``, a femur-fixed point's world Jacobian column (none of
-    them moves with ``z``). One below the tibia (ankle, subtalar) moves its subtree's points in
-    the insert frame, ``dx/dq = R_tib^T J(p)[:, q]``, which the pose carries into the knee frame
-    by ``M(z) = K R^T(pose)``: ``dp/dq = M dx/dq``, ``d2p/dq dz_j = dM/dz_j dx/dq``."""
+    them moves with ``z``); the points inside it move with the femur (``dp/dq = 0``: a pelvis
+    coordinate moves every point of the model's bodies). One below the tibia (ankle,
+    subtalar) moves its subtree's points in the insert frame, ``dx/dq = R_tib^T J(p)[:, q]``,
+    which the pose carries into the knee frame by ``M(z) = K R^T(pose)``: ``dp/dq = M dx/dq``,
+    ``d2p/dq dz_j = dM/dz_j dx/dq``."""
     model, nz, n = lm.model, frames.nz, len(world)
     dq, dqz = np.zeros((n, 3, len(act))), np.zeros((n, 3, len(act), nz))
     r_ko = (data.oMi[frames.hip] * frames.hip_m_knee).rotation.T
     tib_rot = data.oMi[frames.tib].rotation
-    above = _subtree(model, frames.hip)
     m, dm = pose_rotation(z[:6], frames.knee_m_insert0)
     for c, qi in enumerate(act):
         owner = _owner(model, int(qi))
@@ -398,7 +416,7 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
                 TIBIOFEMORAL_SIGN[0] * d2p[:, :, 0]
             continue
         if owner in set(model.supports[frames.hip]):  # the hip or above it
-            moved = np.array([int(j) not in above for j in joints], dtype=bool)
+            moved = ~np.isin(joints, model.subtrees[owner])
             if not moved.any():
                 continue
             jac = pin.getJointJacobian(model, data, frames.hip,
@@ -406,8 +424,7 @@ def _actuated_point_derivatives(frames, lm, data, joints, world, z, dp, d2p, act
             lin = jac[:3] + np.cross(jac[3:], world[moved] - data.oMi[frames.hip].translation)
             dq[moved, :, c] = -lin @ r_ko.T
         elif frames.group[owner] == _TIBIAL:
-            below = _subtree(model, owner)
-            for i in np.flatnonzero([int(j) in below for j in joints]):
+            for i in np.flatnonzero(np.isin(joints, model.subtrees[owner])):
                 j = int(joints[i])
                 jac = pin.getJointJacobian(model, data, j,
                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:, qi]
@@ -432,7 +449,7 @@ def _mixed(p, dp, dq, dqz, a, b):
     return mixed, np.einsum("sx,sxk->sk", u, dvq)
 
 
-def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
+def actuated_jacobians(knee: "FdkKnee", q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] | None:
     """The z-derivatives of the actuated DOFs' recruitment problem at the state ``z``
     (:meth:`FdkKnee.linearise`'s ``tau`` (k,) and ``moment_arms`` (k, m)), over all state
     coordinates: ``dtau/dz`` (k, nz) [N m or N per rad or m] and ``d(moment arms)/dz``
@@ -448,11 +465,10 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     lm, frames = knee.lm, knee.frames
     data, nz, act = frames.data, frames.nz, knee.actuated
     z = np.asarray(z, dtype=float)
-    rest = rest_jacobian(knee, q_frame, v, a, grf, z, None)
-    if rest is None:
+    parts = _rest_parts(knee, q_frame, v, a, grf, z, None)
+    if parts is None:
         return None
-    q, maps = knee._state(q_frame, z)
-    geo = muscle_geometry(lm, data, q, jacobians=False)
+    rest, q, maps, geo, dtau = parts
     pin.computeJointJacobians(lm.model, data, q)
     p, dp, d2p, group = _points_in_knee(frames, lm, data, lm.point_joint, geo.points, z)
     out = _actuated_point_derivatives(frames, lm, data, lm.point_joint, geo.points, z, dp,
@@ -462,7 +478,7 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     dq, dqz = out
     sa, sb = lm.segment_from, lm.segment_to
     per_segment = np.zeros((len(sa), len(act), nz))
-    split = _wrapped(frames, lm, geo, group[sa] != group[sb])
+    split = _wrapped(frames, lm, geo, group)
     if split is None:
         return None
     straight, wraps = split
@@ -477,7 +493,6 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
         per_segment[s] = _mixed(p, dp, dq, dqz, sa[s], sb[s])[0]
     d_arms = -np.einsum("is,skn->kin", lm.segment_matrix, per_segment)
     # tau: the RNEA through T, the ligaments and the fixed tensions
-    _, dtau = frames.chain.rnea_derivative(q, v, a, grf(data), frames.cols)
     d_tau = dtau[act] @ _coordinate_map(knee, maps)
     if knee.fixed_force is not None:
         d_tau -= np.einsum("i,kin->kn", knee.fixed_force, d_arms)
@@ -500,7 +515,7 @@ def actuated_jacobians(knee, q_frame, v, a, grf, z) -> tuple[NDArray, NDArray] |
     if len(flex):
         row = rest[0].copy()
         row[:6] -= knee.contact_jacobian(np.ascontiguousarray(z[:6]))[1][0]
-        if knee.patella_free and knee._pf_stiffness:
+        if knee.patella_free and knee.button_stiffness:
             row += knee.patella_part(z)[1][0]
         d_tau[flex] = TIBIOFEMORAL_SIGN[0] * row
     return d_tau, d_arms
@@ -518,35 +533,34 @@ def _cylinder_in_knee(frames, data, w, pa, pb):
     return g, h
 
 
-
-def recruited_force_derivative(recruitment, activation, moment_arms, tau, d_arms, d_tau
+def recruited_force_derivative(recruitment, solution, moment_arms, d_arms, d_tau
                                ) -> NDArray[np.float64] | None:
     """``dF/dz`` (m, nz) [N per rad or m] of the squared-criterion recruitment's tensions
-    ``F = F0 a`` when its problem moves with the state: ``moment_arms`` (k, m), ``tau`` (k,)
-    and their derivatives ``d_arms`` (k, m, nz), ``d_tau`` (k, nz) (:func:`actuated_jacobians`),
-    at its solution ``activation`` (m,), the activations at their bounds held (the active set
-    fixed).
+    ``F = F0 a`` when its problem moves with the state: ``moment_arms`` (k, m) and the
+    derivatives ``d_arms`` (k, m, nz) of them and ``d_tau`` (k, nz) of its ``tau``
+    (:func:`actuated_jacobians`), at its ``solution`` (a
+    :class:`~cosim.msk.recruitment.optimisation.FrameSolution`: activations (m,), reserves
+    (k,) [N m]), the activations at their bounds held (the active set fixed).
 
     On the free muscles ``f`` (``0 < a < 1``; the reserves are always free), with
     ``A = R diag(F0)`` and ``b`` the muscles at a bound, the optimum is
     ``a_f = (2 w_f)^-1 A_f^T lam``, ``S lam = tau - A_b a_b``,
-    ``S = A_f (2 w_f)^-1 A_f^T + diag(r_opt^2 / 2)`` (:mod:`cosim.msk.recruitment.active_set`);
-    so ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
+    ``S = A_f (2 w_f)^-1 A_f^T + diag(r_opt^2 / 2)`` (:mod:`cosim.msk.recruitment.active_set`),
+    and the free reserves give the multiplier, ``r = (r_opt^2 / 2) lam``; so
+    ``dlam = S^-1 (dtau - dA_b a_b - dS lam)``, ``dS = dA_f (2 w_f)^-1 A_f^T + its
     transpose``, and ``da_f = (2 w_f)^-1 (dA_f^T lam + A_f^T dlam)``. None for the cubed
     criterion (IPOPT)."""
-    from cosim.msk.recruitment.optimisation import Recruitment
-
     if recruitment.settings.criterion is Recruitment.ACTIVATION_CUBED:
         return None
     f0, w, r_opt = recruitment.f0, recruitment.weights, recruitment.reserve_optimal_Nm
-    a = np.asarray(activation, dtype=float)
+    a = np.asarray(solution.activation, dtype=float)
     free = (a > 0.0) & (a < 1.0)
     amat = np.asarray(moment_arms, dtype=float) * f0
     da = np.asarray(d_arms, dtype=float) * f0[None, :, None]
     inv_h = 1.0 / (2.0 * w[free])
     af, daf, dab = amat[:, free], da[:, free], da[:, ~free]
     s = (af * inv_h) @ af.T + np.diag(r_opt ** 2 / 2.0)
-    lam = np.linalg.solve(s, np.asarray(tau, dtype=float) - amat[:, ~free] @ a[~free])
+    lam = 2.0 * np.asarray(solution.reserve_Nm, dtype=float) / r_opt ** 2
     ds = np.einsum("kin,i,li->kln", daf, inv_h, af)
     ds = ds + ds.transpose(1, 0, 2)
     rhs = np.asarray(d_tau, dtype=float) - np.einsum("kin,i->kn", dab, a[~free]) \
