@@ -424,7 +424,6 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
 
     res, r, jac = start
     q, res, r, jac, ok = balanced(q) if len(ks) else (q, res, r, jac, True)
-    j0 = reduced(q, jac)
 
     def evaluate(x):
         trial = base["q"].copy()
@@ -435,7 +434,7 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
 
     return levenberg_marquardt(
         evaluate, lambda x, r_x, value: reduced(value[0], value[2]), q[soft], scale[ss],
-        step_cap[ss], options, jacobian0=j0,
+        step_cap[ss], options,
         admissible=lambda value: value[3] and value[1].in_contact,
         start=(r[ss], (q, res, jac, ok, r)))
 
