@@ -92,7 +92,7 @@ _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newto
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
-                         push_unresisted=True)
+                         push_unresisted=True, rejected_step_fraction=0.5)
 
 
 class FrameStatus(Enum):

@@ -57,6 +57,11 @@ class LevenbergMarquardt:
     push_unresisted : where a scaled residual exceeds 1 on a DOF without stiffness (its
         diagonal below 1e-14 of the largest), step it by its cap in the direction of the load
         (the femur slides until something resists) and accept steps that do not raise the cost.
+    rejected_step_fraction : after a rejected trial, ``lam`` is raised (by
+        ``damping_increase`` at a time, without evaluations) until the next step's largest
+        ``|dx_j| / c_j`` is at most this fraction of the rejected step's; None (default): one
+        raise. Where a small ``lam`` barely shortens the Gauss-Newton step, or the cap clips it,
+        a single raise repeats nearly the rejected step.
     """
 
     max_iterations: int = 100
@@ -71,6 +76,7 @@ class LevenbergMarquardt:
     floor_absolute: float = 0.0
     stall_window: int = 0
     push_unresisted: bool = False
+    rejected_step_fraction: float | None = None
 
     def __post_init__(self):
         for name in ("damping", "damping_min", "damping_max", "damping_stop"):
@@ -81,6 +87,9 @@ class LevenbergMarquardt:
             if not getattr(self, name) > 1:
                 raise InputError(f"must be > 1, got {getattr(self, name)!r}",
                                  f"LevenbergMarquardt.{name}")
+        if self.rejected_step_fraction is not None and not 0 < self.rejected_step_fraction < 1:
+            raise InputError(f"must be in (0, 1) or None, got {self.rejected_step_fraction!r}",
+                             "LevenbergMarquardt.rejected_step_fraction")
         if self.max_iterations < 0 or self.max_trials < 1 or self.stall_window < 0:
             raise InputError("max_iterations >= 0, max_trials >= 1, stall_window >= 0",
                              "LevenbergMarquardt")
@@ -101,6 +110,13 @@ class LeastSquaresResult:
     jacobian: Array
     iterations: int
     converged: bool
+
+
+def _damped_step(a: Array, g: Array, diag: Array, floor: float, lam: float, cap: Array
+                 ) -> tuple[Array, float]:
+    """The step ``cap * solve(a + diag(lam diag + floor), -g)`` and its largest ``|dx_j| / c_j``."""
+    step = cap * np.linalg.solve(a + np.diag(lam * diag + floor), -g)
+    return step, float(np.max(np.abs(step) / cap))
 
 
 def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
@@ -156,8 +172,7 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
         for _ in range(o.max_trials):
             if lam >= o.damping_stop:
                 break
-            step = cap * np.linalg.solve(a + np.diag(lam * diag + floor), -g)
-            ratio = np.max(np.abs(step) / cap)
+            step, ratio = _damped_step(a, g, diag, floor, lam, cap)
             if ratio > 1.0:
                 step /= ratio
             step[push] = np.sign(rs[push]) * cap[push]
@@ -173,6 +188,11 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
             if not fresh:  # a stale Jacobian: recompute it before damping more
                 break
             lam = min(lam * o.damping_increase, o.damping_max)
+            if o.rejected_step_fraction is not None:
+                limit = o.rejected_step_fraction * min(ratio, 1.0)
+                while lam < min(o.damping_max, o.damping_stop) and _damped_step(
+                        a, g, diag, floor, lam, cap)[1] > limit:
+                    lam = min(lam * o.damping_increase, o.damping_max)
         if accepted:
             if np.max(np.abs(rs_t)) > 1.0:
                 jac, fresh = ((jacobian(x_t, r_t, value_t), True) if secant is None
