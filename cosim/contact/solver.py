@@ -191,6 +191,12 @@ class _NearSet:
         self.r = np.linalg.norm(p, axis=1)
         self.d = np.asarray(self.implant.femoral.signed_distance(p @ rot)[0], dtype=float)
 
+    def renewed(self, q: ArrayLike) -> "_NearSet":
+        """Itself with the reference renewed at ``q`` (so ``gap_bound`` is that of ``q``)."""
+        self._renew(np.asarray(q, dtype=float))
+        self(q)
+        return self
+
     def _moved(self, q: Array) -> tuple[float, float]:
         return (float(np.linalg.norm(q[3:] - self.ref[3:])),
                 float(np.abs(q[:3] - self.ref[:3]).sum()))
@@ -251,14 +257,18 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
           ) -> tuple[float, tuple] | None:
     """Superior position at which the femur, moved along y alone, carries the applied superior
     load, and ``(contact, residual, Jacobian)`` there (:func:`_residual`); None where none is
-    found. Out of contact the femur is first lowered by the smallest gap (plus ``_TOUCH``);
-    then a Newton solve of the monotone 1-D balance ``f(y) = r_y = 0`` with the contact's own
-    derivative ``∂r_y/∂y``: ``f`` is a sum of ramps (every node's pressure grows with its
-    penetration) and so convex, a Newton step from the deep side (``f >= 0``) never crosses the
-    root, one from the shallow side at most once; once both sides are known, a Newton point
-    outside the bracket is replaced by the bracket's false position (secant). Once in contact
-    the femur moves by at most ``_SEAT_RANGE`` (a start far from any seat, e.g. deep in the
-    insert at 20 deg adduction, is left to the pose solve)."""
+    found. Out of contact the femur is lowered by the smallest gap (plus ``_TOUCH``; the near
+    set renewed where its bound of the culled nodes is the smaller); in contact, a Newton solve
+    of the monotone 1-D balance ``f(y) = r_y = 0`` on ``√P``, P the contact's superior force
+    and P* = P - f the force that balances the rest: ``y ← y - 2 (P - √(P P*)) / (∂r_y/∂y)``,
+    exact where P grows as the square of the depth (a foundation on a curved surface) and
+    shorter than a plain Newton step from the shallow side, where P is carried by a few nodes
+    (plain Newton there went to the 1 mm cap and back in 8-10 evaluations on CAD inserts).
+    ``f`` is a sum of ramps (every node's pressure grows with its penetration); once both
+    sides are known, a step outside the bracket is replaced by the bracket's false position
+    (secant), and a step that lifted the femur off goes down by the smallest gap. Once in
+    contact the femur moves by at most ``_SEAT_RANGE`` (a start far from any seat, e.g. deep
+    in the insert at 20 deg adduction, is left to the pose solve)."""
     sup = int(np.flatnonzero(free).tolist().index(_SUPERIOR))
     y = float(q[_SUPERIOR])
 
@@ -267,19 +277,24 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
         trial[_SUPERIOR] = y_t
         return _residual(implant, trial, free, applied, springs, settings, slip, clusters)
 
+    def gap_below(y_t, res_t):  # the smallest distance of any node to the femur at y_t [m]
+        gap = res_t.min_gap_m
+        if not isinstance(clusters, _NearSet):
+            return gap
+        trial = q.copy()
+        trial[_SUPERIOR] = y_t
+        if not np.isfinite(gap):  # no node within the near set's margin (a femur flexed
+            every = np.arange(implant.insert.n_nodes)  # well above the insert)
+            return contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
+        if clusters.gap_bound < gap:  # the culled nodes' bound, loose far from the reference
+            gap = min(gap, clusters.renewed(trial).gap_bound)
+        return gap
+
     state = start
     for _ in range(50):  # lower onto the insert: the vertical gap >= the smallest distance
-        res = state[0]
-        if res.in_contact:
+        if state[0].in_contact:
             break
-        gap = res.min_gap_m
-        if not np.isfinite(gap) and isinstance(clusters, _NearSet):  # no node within the
-            trial = q.copy()  # near set's margin (a femur flexed well above the insert)
-            trial[_SUPERIOR] = y
-            every = np.arange(implant.insert.n_nodes)
-            gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
-        elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
-            gap = min(gap, clusters.gap_bound)
+        gap = gap_below(y, state[0])
         if not np.isfinite(gap):
             return None
         y -= gap + _TOUCH
@@ -299,7 +314,14 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
             hi = (y, f)
         if lo is not None and hi is not None and abs(hi[0] - lo[0]) < 1e-12:
             return y, state
-        y_n = y - f / slope if res.in_contact and slope < 0 else np.nan
+        carried = float(res.generalised_force[_SUPERIOR])  # the contact's force P
+        load = carried - f  # the P that balances the rest
+        if res.in_contact and slope < 0 and carried > 0 and load > 0:  # Newton on √P
+            y_n = y - 2.0 * (carried - np.sqrt(carried * load)) / slope
+        elif res.in_contact:
+            y_n = y - f / slope if slope < 0 else np.nan
+        else:  # lifted off: down by the smallest gap
+            y_n = y - (gap_below(y, res) + _TOUCH)
         if lo is not None and hi is not None:
             if not min(lo[0], hi[0]) < y_n < max(lo[0], hi[0]):
                 y_n = hi[0] - hi[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
