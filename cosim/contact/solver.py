@@ -606,12 +606,15 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     loading's own free-DOF values since that frame (zero where the loading holds them constant;
     for an FDK cycle, the FDK's solved motion), or from ``guesses[i]`` ((n, 6) poses in the
     loading's frame) where given, and from the former where that fails; a failed frame's pose
-    is no warm start. A frame that stalls in contact inside the dish is solved once more from
-    its stalled pose (a fresh Jacobian and damping: DM's frame 93 then converges in 13
-    evaluations, where the path following took 910). A frame that still fails is
-    re-approached in ``n_substeps``
-    load / motion increments from the last converged frame (path following; before any, from a
-    tenth of its load), then restarted from the loading's own initial guess; the best of the
+    is no warm start. After two consecutive converged frames in contact, a free superior DOF
+    also goes on by its own solved change over the last frame: flexion about a fitted axis
+    that is not the condyles' centre of curvature raises or lowers the femur by up to 0.1 mm
+    a frame (DM), which the seat had to find again every stance frame. A frame that stalls in
+    contact inside the dish is solved once more from its stalled pose (a fresh Jacobian and
+    damping: DM's frame 93 then converged in 13 evaluations, where the path following took
+    910). A frame that still fails is re-approached in ``n_substeps`` load / motion increments
+    from the last converged frame (path following; before any, from a tenth of its load), then
+    restarted from the loading's own initial guess; the best of the
     tries is kept. A pose whose superior or adduction DOF has left the insert's dish
     (:func:`_dish_bounds`, measured from the loading's pose) is never accepted: it counts as
     not converged, and a try inside the dish is preferred."""
@@ -647,6 +650,10 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
             return pose[0]
         q = out[seed].pose.copy()
         q[free] += pose[i, free] - pose[seed, free]
+        if free[_SUPERIOR] and seed == i - 1 and seed >= 1 and (
+                out[seed - 1].status is FrameStatus.CONVERGED):  # the superior DOF's trend
+            q[_SUPERIOR] += (out[seed].pose[_SUPERIOR] - out[seed - 1].pose[_SUPERIOR]
+                             - (pose[seed, _SUPERIOR] - pose[seed - 1, _SUPERIOR]))
         return q
 
     for i in range(loading.n_frames):
