@@ -43,13 +43,15 @@ def test_a_cold_start_far_above_the_insert_is_lowered_onto_it(sphere):
     assert far.pose[4] == pytest.approx(near.pose[4], abs=1e-7)
 
 
-@pytest.mark.parametrize("start_m", [1e-3, -0.5e-3])
-def test_the_seat_reaches_the_analytic_depth_in_a_few_evaluations(sphere, monkeypatch, start_m):
+@pytest.mark.parametrize(("start_m", "max_evaluations"), [(1e-3, 6), (-0.5e-3, 3)])
+def test_the_seat_reaches_the_analytic_depth_in_a_few_evaluations(sphere, monkeypatch, start_m,
+                                                                   max_evaluations):
     """The superior seat alone (``_seat``), from 1 mm above the slab and from 0.5 mm inside
     it: the axial balance within the force tolerance at the analytic depth
-    δ = √(F h / (π K R)) (1 %), in at most 12 contact evaluations (Newton with the contact's
-    own derivative; the bracket search it replaced took 61 from above, where lowering by the
-    smallest gap left the sphere touching without contact)."""
+    δ = √(F h / (π K R)) (1 %), in at most 6 and 3 contact evaluations. F grows as δ², so
+    Newton on √F is exact up to the node discretisation: 5 and 2 evaluations (Newton on F
+    took 9 and 5; the bracket search before it 61 from above, where lowering by the smallest
+    gap left the sphere touching without contact)."""
     from cosim.contact import solver
 
     s = ContactSettings()
@@ -68,7 +70,7 @@ def test_the_seat_reaches_the_analytic_depth_in_a_few_evaluations(sphere, monkey
     assert abs(r[0]) <= s.force_tolerance_N
     expected = np.sqrt(500.0 * H / (np.pi * s.aggregate_modulus_Pa * 0.04))
     assert H - y == pytest.approx(expected, rel=0.01)
-    assert len(calls) <= 12
+    assert len(calls) <= max_evaluations
 
 
 def test_no_load_separates_without_nan(sphere):

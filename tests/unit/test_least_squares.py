@@ -74,6 +74,44 @@ def test_an_unresisted_load_is_followed_by_capped_steps():
 def test_options_are_checked():
     with pytest.raises(InputError, match="damping_increase"):
         LevenbergMarquardt(damping_increase=1.0)
+    with pytest.raises(InputError, match="rejected_step_fraction"):
+        LevenbergMarquardt(rejected_step_fraction=1.0)
+
+
+def test_a_rejected_step_is_followed_by_a_shorter_one():
+    """r = atan(x - 3), root x* = 3, from x = 0 (cap 100: no clipping): the Gauss-Newton step
+    (1 + 9) atan 3 = 12.5 overshoots to |r| = atan 9.5 > atan 3 and is rejected. A tenfold
+    raise of lam = 1e-3 shortens it by 1 % (Marquardt's scaling: step / (1 + lam)), so the
+    plain schedule tries 12.4 and 11.4 next; with ``rejected_step_fraction = 0.5`` every trial
+    after a rejection is at most half the rejected one, and the root is reached with fewer
+    evaluations."""
+    def solve(fraction):
+        points = []
+
+        def r(x):
+            points.append(float(x[0]))
+            return np.arctan(x - 3.0), None
+
+        def jac(x, r_x, value):
+            return np.array([[1.0 / (1.0 + (x[0] - 3.0) ** 2)]])
+
+        out = levenberg_marquardt(r, jac, [0.0], [1e-3], [100.0],
+                                  LevenbergMarquardt(rejected_step_fraction=fraction))
+        return out, points
+
+    plain, seen_plain = solve(None)
+    halved, seen = solve(0.5)
+    assert plain.converged and halved.converged
+    assert abs(halved.x[0] - 3.0) <= 1e-3 * (1 + 1e-9)
+    def first_rejected(points):  # the trials from the start x = 0 (points[0]) until accepted
+        steps = np.array(points[1:])
+        return steps[:int(np.argmin(np.abs(np.arctan(steps - 3.0)) > np.arctan(3.0))) + 1]
+
+    plain_steps, steps = first_rejected(seen_plain), first_rejected(seen)
+    assert len(plain_steps) >= 4 and plain_steps[1] == pytest.approx(0.99 * plain_steps[0],
+                                                                      rel=2e-3)
+    assert len(steps) >= 2 and np.all(steps[1:] <= 0.5 * steps[:-1] + 1e-12)
+    assert len(seen) < len(seen_plain)
 
 
 def test_a_secant_update_converges_with_fewer_jacobians():
