@@ -10,7 +10,9 @@ with ``--old``), and DM (fitted frames, grid).
 Prints times (evaluations: best of ``--repeat`` x 10; cycles: CPU time of the first cycle,
 which fills a CAD femur's distance grid, and the best of the later ones, at least one; the
 pairs' cycles take turns, so that a shared machine's changing load affects them alike), the
-contact evaluations of the later cycle and CPU-time ratios to the parametric pair; it is a
+contact evaluations of the later cycle (in all and per phase of the pose solve: first
+residual, seat, eliminated LM, energy descent, all-DOF LM, and those of the re-solves: stall
+restart and path following) and CPU-time ratios to the parametric pair; it is a
 script, not a timed test. ``--baseline REV`` first runs the same cycles with the library of git
 revision ``REV`` (exported to a temporary folder, this script run there in a subprocess), then
 prints its numbers beside these and, per pair, the largest frame-by-frame difference of the
@@ -19,6 +21,7 @@ the solver's path moves them inside its tolerance, not beyond).
 """
 
 import argparse
+import collections
 import json
 import os
 import subprocess
@@ -69,18 +72,50 @@ def bench_evaluations(name: str, implant, repeat: int) -> dict:
                 eval_culled_ms=t_cull * 1e3, eval_jacobian_ms=t_jac * 1e3)
 
 
-def _counting_evaluations() -> list[int]:
+#: the pose solver's phases: its functions and their labels (an evaluation counts for the
+#: outermost one it is made in; those in none are the first residual of a solve)
+_PHASES = (("_seat", "seat"), ("_eliminated_lm", "eliminated LM"),
+           ("_energy_descent", "energy descent"), ("levenberg_marquardt", "all-DOF LM"))
+
+
+def _counting_evaluations() -> tuple[list[int], collections.Counter, list[int]]:
     """Count the pose solver's contact evaluations (a wrapper around the ``contact_state`` it
-    calls); returns the one-element counter."""
-    count = [0]
+    calls), in all and per phase (wrappers around its phase functions, :data:`_PHASES`, and
+    ``solve_pose``: the evaluations of a frame's second and later solves, the stall restart
+    and the path following, count as "re-solves" too); returns the one-element counter, the
+    per-phase counter and the one-element count of the current frame's solves (for the
+    caller to reset after each frame)."""
+    count, phases, stack = [0], collections.Counter(), []
     inner = contact_solver.contact_state
 
     def counted(*args, **kwargs):
         count[0] += 1
+        phases[stack[0] if stack else "first residual"] += 1
+        if frame_solves[0] > 1:
+            phases["re-solves"] += 1
         return inner(*args, **kwargs)
 
+    def phase(function, label):
+        def wrapped(*args, **kwargs):
+            stack.append(label)
+            try:
+                return function(*args, **kwargs)
+            finally:
+                stack.pop()
+        return wrapped
+
+    frame_solves = [0]  # solve_pose calls in the current frame (reset by the cycle's progress)
+    solve_pose = contact_solver.solve_pose
+
+    def solve_counted(*args, **kwargs):
+        frame_solves[0] += 1
+        return solve_pose(*args, **kwargs)
+
     contact_solver.contact_state = counted
-    return count
+    contact_solver.solve_pose = solve_counted
+    for name, label in _PHASES:
+        setattr(contact_solver, name, phase(getattr(contact_solver, name), label))
+    return count, phases, frame_solves
 
 
 def bench_cycles(rows: list[dict], implants: list, frames: list[int], repeat: int) -> None:
@@ -89,16 +124,21 @@ def bench_cycles(rows: list[dict], implants: list, frames: list[int], repeat: in
     CAD femur's distance grid) and the best of the later ones, at least one; the contact
     evaluations, poses and forces of the last cycle."""
     settings = ContactSettings()
-    count = _counting_evaluations()
+    count, phases, frame_solves = _counting_evaluations()
+
+    def next_frame(_):
+        frame_solves[0] = 0
+
     loads = [iso14243_1_loading(imp, Iso14243_1Options(n_frames=n))
              for imp, n in zip(implants, frames, strict=True)]
     times: list[list[tuple[float, float]]] = [[] for _ in implants]
     for _ in range(max(repeat, 2)):
         for row, imp, load, out in zip(rows, implants, loads, times, strict=True):
+            phases.clear()
             cpu, wall, n0 = time.process_time(), time.perf_counter(), count[0]
-            cycle, _ = solve_cycle(imp, load, settings)
+            cycle, _ = solve_cycle(imp, load, settings, progress=next_frame)
             out.append((time.process_time() - cpu, time.perf_counter() - wall))
-            row.update(converged=int(cycle.converged.sum()),
+            row.update(converged=int(cycle.converged.sum()), phases=dict(phases),
                        max_residual=float(cycle.residual.max()), evaluations=count[0] - n0,
                        pose=cycle.pose.tolist(), force_N=np.stack(
                            [cycle.force_total_N, cycle.force_medial_N, cycle.force_lateral_N],
@@ -118,6 +158,8 @@ def report(rows: list[dict], label: str = "") -> None:
               f"{row['cold_cpu_s']:6.2f} s first, {row['warm_cpu_s']:6.2f} s after (wall "
               f"{row['warm_wall_s']:6.2f} s, {row['warm_cpu_s'] / n * 1e3:6.1f} ms/frame), "
               f"{row['evaluations']} contact evaluations, converged {row['converged']}/{n}")
+        print(f"{label}{'':<22} evaluations per phase: " + ", ".join(
+            f"{k} {v}" for k, v in row.get("phases", {}).items()))
     a = rows[0]
     for b in rows[1:]:
         per_frame = b["frames"] / a["frames"]
