@@ -89,6 +89,7 @@ _MIN_RELIEF = 5e-3  # [m] the dish bound of a flat insert (_dish_bounds)
 _TOUCH = 1e-7  # [m] lowered past the smallest gap so that contact starts (_seat)
 _SEAT_RANGE = 5.5e-3  # [m] the seat moves the femur by at most this once in contact
 _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
+_MIN_RADIUS = 1e-3  # the energy descent gives up below this trust radius [step caps]
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
@@ -495,9 +496,11 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     (near the solution, where the energy's minimum and r = 0 part by the normals' mismatch), and the
     region shrinks where the fall is under a quarter of the quadratic model's (an estimate of
     the fall from the work of the force let large steps across a changing contact patch
-    cycle). Returns a
-    :class:`LeastSquaresResult` whose ``value`` is ``(pose, contact, Jacobian on the free
-    DOFs, balanced, residual on them)``."""
+    cycle). The descent gives up when the region is below ``_MIN_RADIUS`` of a cap (1 µm,
+    0.002°: less than a third of the 3 µm over which a 0.5 N AP tolerance spans at the
+    1.7e5 N/m of a light-load JW frame; on a rough floor every smaller trial was rejected,
+    20 halvings at 2-5 evaluations each). Returns a :class:`LeastSquaresResult` whose
+    ``value`` is ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
     stiff = free & (_STIFF | (np.arange(6) == _LATERAL))
     ks, ss = np.flatnonzero(stiff[free]), np.flatnonzero(~stiff[free])
     soft = free & ~stiff
@@ -511,7 +514,7 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     cap = step_cap[ss]
     a = np.sqrt(cap / scale[ss])  # x = a z: K in z is a K a, the force a r
     its, schur, radius = 0, np.zeros((len(ss), len(ss))), 1.0
-    while its < settings.max_iterations and radius > 1e-6 and not (
+    while its < settings.max_iterations and radius > _MIN_RADIUS and not (
             ok and np.max(np.abs(r / scale), initial=0.0) <= 1.0):
         its += 1
         m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
@@ -520,7 +523,7 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
         k = 0.5 * (k + k.T)
         k += max(1.0 - float(np.linalg.eigvalsh(k).min()), 0.0) * np.eye(len(ss))
         dz = np.linalg.solve(k, a * r[ss])
-        while radius > 1e-6:
+        while radius > _MIN_RADIUS:
             dz *= min(1.0, radius / float(np.max(np.abs(a * dz) / cap)))
             dx = a * dz
             trial = q.copy()
