@@ -535,8 +535,8 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
             model = (a * r[ss]) @ dz - 0.5 * dz @ k @ dz
             size = float(np.max(np.abs(dx) / cap))
             worst = np.max(np.abs(r_t / scale), initial=0.0)
-            if ok_t and res_t.in_contact and (fall > 0 or worst < 0.5 * np.max(np.abs(
-                    r / scale), initial=0.0)):
+            if ok_t and res_t.in_contact and (fall > 0 or worst <= 1.0 or worst < 0.5 * np.max(
+                    np.abs(r / scale), initial=0.0)):
                 if fall < 0.25 * model:  # the quadratic model failed: a smaller region
                     radius = 0.5 * size
                 elif fall > 0.75 * model and size > 0.99 * radius:
