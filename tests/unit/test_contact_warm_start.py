@@ -122,3 +122,38 @@ def test_frames_are_predicted_by_the_loadings_own_motion(implant, loading, cold)
             assert abs(b.contact.force_medial_N - a.contact.force_medial_N) < 0.1
             assert np.allclose(b.pose[3:], a.pose[3:], atol=1e-6)
     assert sum(s.iterations for s in predicted) <= 0.1 * sum(s.iterations for s in cold)
+
+
+def test_the_superior_dof_goes_on_by_its_last_change(implant, monkeypatch):
+    """With the femoral frame 10 mm posterior of the carriage's flexion axis (a fitted axis off
+    the condyles' centre, as DM's), flexion moves the seated femur up and down by up to 1 mm a
+    frame over a 101-frame ISO 14243-1 cycle. After two consecutive converged frames in
+    contact, a frame's first solve starts its superior DOF at the last solution plus the last
+    change, ``y_i = 2 y_(i-1) - y_(i-2)``; every frame converges, and that start is nearer the
+    frame's solution than the last frame's y in at least 80 % of the frames that moved by
+    more than 20 µm (88 of 96), at less than half the summed distance (4.1 against 19.3 mm)."""
+    from cosim.contact import solver
+
+    loading = iso14243_1_loading(implant, Iso14243_1Options(n_frames=101))
+    placed = dataclasses.replace(loading, carriage_M_femoral=pose_matrix(
+        [0.0, 0.0, 0.0, -0.01, 0.0, 0.0]))
+    rig = solver._rig_implant(implant, placed)
+    inner, done, starts = solver.solve_pose, [0], {}
+
+    def recorded(implant_, q0, *args):
+        starts.setdefault(done[0], np.array(q0))
+        return inner(implant_, q0, *args)
+
+    monkeypatch.setattr(solver, "solve_pose", recorded)
+    sols = _solve_frames(rig, placed, ContactSettings(), None,
+                         progress=lambda n: done.__setitem__(0, done[0] + n))
+    assert all(s.converged for s in sols)
+    sup = POSE_DOFS.index("superior")
+    y = np.array([s.pose[sup] for s in sols])
+    start = np.array([starts[i][sup] for i in range(2, len(y))])
+    assert start == pytest.approx(2 * y[1:-1] - y[:-2], abs=1e-15)
+    trend, last = np.abs(start - y[2:]), np.abs(y[1:-1] - y[2:])
+    moved = last > 2e-5
+    assert moved.sum() >= 50
+    assert (trend < last)[moved].mean() >= 0.8
+    assert trend.sum() < 0.5 * last.sum()
