@@ -89,6 +89,7 @@ _MIN_RELIEF = 5e-3  # [m] the dish bound of a flat insert (_dish_bounds)
 _TOUCH = 1e-7  # [m] lowered past the smallest gap so that contact starts (_seat)
 _SEAT_RANGE = 5.5e-3  # [m] the seat moves the femur by at most this once in contact
 _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
+_HOPELESS = 10.0  # an eliminated-LM trial whose linearly balanced cost is this x the current's
 _MIN_RADIUS = 1e-3  # the energy descent gives up below this trust radius [step caps]
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
@@ -429,16 +430,21 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
     For every trial ``x`` of the soft DOFs, the stiff ones start from the valley tangent
     ``q_k = q_k0 - J_kk⁻¹ J_ks (x - x0)`` at the last Jacobian's point and are balanced by a
     damped Newton solve (:func:`_balance_stiff`); the LM sees the soft residual there and the
-    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. Returns the LM result; its ``value`` is
+    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. A trial whose soft residual balanced to
+    first order with its own Jacobian, ``r_s - J_sk J_kk⁻¹ r_k``, has a scaled cost over
+    ``_HOPELESS`` times the current point's is rejected without the balance (the balance would
+    have to beat its linearisation by √10 in the residual; rejected trials took 3-7
+    evaluations, now one). Returns the LM result; its ``value`` is
     ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
     ks = np.flatnonzero(stiff[free])
     ss = np.flatnonzero(~stiff[free])
     soft = free & ~stiff
     base = {}
 
-    def reduced(q_at, jac):
+    def reduced(q_at, jac, r_at):
         m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
-        base.update(q=q_at, x=q_at[soft].copy(), m=m)
+        base.update(q=q_at, x=q_at[soft].copy(), m=m,
+                    cost=float(np.sum((r_at[ss] / scale[ss]) ** 2)))
         return jac[np.ix_(ss, ss)] - jac[np.ix_(ss, ks)] @ m
 
     def balanced(q_t):
@@ -452,11 +458,20 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
         trial = base["q"].copy()
         trial[soft] = x
         trial[stiff] -= base["m"] @ (x - base["x"])
-        q_t, res_t, r_t, jac_t, ok_t = balanced(trial)
+        state = _residual(implant, trial, free, applied, springs, settings, slip, clusters)
+        res_t, r_t, jac_t = state
+        if res_t.in_contact and len(ks):  # the balanced soft residual, to first order
+            guess = (r_t[ss] - jac_t[np.ix_(ss, ks)] @ np.linalg.lstsq(
+                jac_t[np.ix_(ks, ks)], r_t[ks], rcond=1e-12)[0]) / scale[ss]
+            if guess @ guess > _HOPELESS * base["cost"]:  # rejected without its balance
+                return r_t[ss], (trial, res_t, jac_t, False, r_t)
+        q_t, res_t, r_t, jac_t, ok_t = _balance_stiff(
+            implant, trial, free, stiff, ks, applied, springs, settings, slip, clusters,
+            scale[ks], step_cap[ks], start=state)
         return r_t[ss], (q_t, res_t, jac_t, ok_t, r_t)
 
     return levenberg_marquardt(
-        evaluate, lambda x, r_x, value: reduced(value[0], value[2]), q[soft], scale[ss],
+        evaluate, lambda x, r_x, value: reduced(value[0], value[2], value[4]), q[soft], scale[ss],
         step_cap[ss], options,
         admissible=lambda value: value[3] and value[1].in_contact,
         start=(r[ss], (q, res, jac, ok, r)))
@@ -551,12 +566,14 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
 
 
 def _balance_stiff(implant, q, free, stiff, ks, applied, springs, settings, slip, clusters,
-                   tolerance, step_cap, max_iterations: int = 12):
+                   tolerance, step_cap, max_iterations: int = 12, start=None):
     """Newton on the stiff DOFs alone (the others held) until their scaled residuals are
     below ``_BALANCE_TOLERANCE``, halving a step that does not lower them; returns
-    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs)."""
+    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs).
+    ``start``: :func:`_residual` at ``q`` where the caller has it."""
     q = q.copy()
-    res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
+    res, r, jac = (_residual(implant, q, free, applied, springs, settings, slip, clusters)
+                   if start is None else start)
     for _ in range(max_iterations):
         rk = r[ks] / tolerance
         if not res.in_contact or np.max(np.abs(rk)) <= _BALANCE_TOLERANCE:
