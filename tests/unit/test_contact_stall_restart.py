@@ -1,5 +1,6 @@
-"""The frame loop's stall restart on a CAD-like pair: the parametric femur exported to STL and
-loaded back as a mesh femur (distance grid), on the parametric insert; no reference data."""
+"""The frame loop's stall restart and the eliminated LM's early rejection on a CAD-like pair:
+the parametric femur exported to STL and loaded back as a mesh femur (distance grid), on the
+parametric insert; no reference data."""
 
 import dataclasses
 
@@ -54,3 +55,30 @@ def test_a_frame_stalled_in_the_dish_is_solved_again_from_its_stall(mesh_pair, m
     assert np.array_equal(restart_from[free], stalled.pose[free])
     assert final.converged and sols[STALLED] is final
     assert all(s.converged for s in sols)
+
+
+def test_trials_rejected_before_their_balance_leave_the_cycle_as_it_was(mesh_pair, monkeypatch):
+    """An eliminated-LM trial whose soft residual, balanced to first order, costs over
+    ``_HOPELESS`` (10) times the current point's is rejected without its Newton balance. Over
+    21 ISO 14243-1 frames on the mesh pair this saves evaluations and no trial it rejects
+    would have been accepted: every frame converges to the same pose as with every trial
+    balanced (to 1 nm and 1e-7 rad; bit for bit on this machine)."""
+    loading = iso14243_1_loading(mesh_pair, Iso14243_1Options(n_frames=21))
+    inner = solver.contact_state
+    runs = {}
+    for hopeless in (np.inf, solver._HOPELESS):
+        count = [0]
+
+        def counted(*args, _count=count, **kwargs):
+            _count[0] += 1
+            return inner(*args, **kwargs)
+
+        monkeypatch.setattr(solver, "_HOPELESS", hopeless)
+        monkeypatch.setattr(solver, "contact_state", counted)
+        sols = solver._solve_frames(mesh_pair, loading, ContactSettings(), None)
+        runs[hopeless] = (count[0], np.array([s.pose for s in sols]),
+                          all(s.converged for s in sols))
+    (n_all, pose_all, ok_all), (n_early, pose_early, ok_early) = runs.values()
+    assert ok_all and ok_early and n_early < n_all
+    assert np.allclose(pose_early[:, 3:], pose_all[:, 3:], rtol=0, atol=1e-9)
+    assert np.allclose(pose_early[:, :3], pose_all[:, :3], rtol=0, atol=1e-7)
