@@ -84,6 +84,7 @@ _ROTATION = np.array([True, True, True, False, False, False])
 _STIFF = np.array([False, True, False, False, True, False])  # adduction, superior
 _ADDUCTION = 1
 _LATERAL = 5  # medial-lateral translation: also eliminated by the energy descent
+_LATERAL_MASK = np.arange(6) == _LATERAL
 _CLUSTER_SIZE = 2e-3  # [m] x-z cells of the node clusters of the near set
 _MIN_RELIEF = 5e-3  # [m] the dish bound of a flat insert (_dish_bounds)
 _TOUCH = 1e-7  # [m] lowered past the smallest gap so that contact starts (_seat)
@@ -386,7 +387,8 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
         tries = [lambda: _eliminated_lm(implant, q, free, stiff, applied, springs, settings,
                                         slip, clusters, scale, step_cap, options,
                                         (res, r, jac))]
-        if free[_LATERAL]:  # a flat valley (a worn groove) traps the LM: follow the force
+        if free[_LATERAL] and (free & ~_STIFF & ~_LATERAL_MASK).any():  # a flat valley (a
+            # worn groove) traps the LM: follow the force along the DOFs left after ML
             tries.append(lambda: _energy_descent(implant, q, free, applied, springs, settings,
                                                  slip, clusters, scale, step_cap))
         for attempt in tries:
@@ -516,7 +518,7 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     1.7e5 N/m of a light-load JW frame; on a rough floor every smaller trial was rejected,
     20 halvings at 2-5 evaluations each). Returns a :class:`LeastSquaresResult` whose
     ``value`` is ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
-    stiff = free & (_STIFF | (np.arange(6) == _LATERAL))
+    stiff = free & (_STIFF | _LATERAL_MASK)
     ks, ss = np.flatnonzero(stiff[free]), np.flatnonzero(~stiff[free])
     soft = free & ~stiff
 
