@@ -101,7 +101,10 @@ def _wrench_of(gen: np.ndarray, pose: np.ndarray):
 def test_moving_components_and_loads_together_changes_nothing(implant, settings):
     """Carry the insert, the femur and the loads by one rigid motion G (a turn about the tibial
     axis and a shift): the tray frame sees everything moved, yet the contact pressures, forces
-    and the component pose in the insert frame are the same."""
+    and the component pose in the insert frame are the same. Both are solved to 1 % of the
+    default tolerances, so that the two solves of one equilibrium agree far inside the
+    comparison below (at the default 0.5 N a 168 N swing frame may land 10 µm away, which moves
+    its peak pressure by 4 %)."""
     soft = dataclasses.replace(SOFT_TISSUE_SEED003, ap_stiffness_N_per_m=0.0)  # IE spring only
     base = _loading(implant, soft_tissue=soft)
     g = pose_matrix([0.0, 0.0, np.radians(4.0), 0.003, -0.002, 0.004])
@@ -115,8 +118,9 @@ def test_moving_components_and_loads_together_changes_nothing(implant, settings)
     neutral_t = pose_from_matrix(g @ pose_matrix(base.spring_neutral))
     moved = dataclasses.replace(base, pose=pose_t, generalised_force=gen_t,
                                 spring_neutral=neutral_t, tray_M_insert=g)
-    c0, h0 = solve_cycle(implant, base, settings)
-    c1, h1 = solve_cycle(implant, moved, settings)
+    tight = dataclasses.replace(settings, force_tolerance_N=5e-3, moment_tolerance_Nm=5e-5)
+    c0, h0 = solve_cycle(implant, base, tight)
+    c1, h1 = solve_cycle(implant, moved, tight)
     ok = c0.converged & c1.converged  # the same frames (swing, IE spring only) stall in both
     assert np.array_equal(c0.converged, c1.converged) and ok.sum() >= N - 3
     load = h0.force_medial_N + h0.force_lateral_N
