@@ -84,15 +84,18 @@ _ROTATION = np.array([True, True, True, False, False, False])
 _STIFF = np.array([False, True, False, False, True, False])  # adduction, superior
 _ADDUCTION = 1
 _LATERAL = 5  # medial-lateral translation: also eliminated by the energy descent
+_LATERAL_MASK = np.arange(6) == _LATERAL
 _CLUSTER_SIZE = 2e-3  # [m] x-z cells of the node clusters of the near set
 _MIN_RELIEF = 5e-3  # [m] the dish bound of a flat insert (_dish_bounds)
 _TOUCH = 1e-7  # [m] lowered past the smallest gap so that contact starts (_seat)
 _SEAT_RANGE = 5.5e-3  # [m] the seat moves the femur by at most this once in contact
 _BALANCE_TOLERANCE = 0.25  # scaled residual of the stiff DOFs after their Newton balance
+_HOPELESS = 10.0  # an eliminated-LM trial whose linearly balanced cost is this x the current's
+_MIN_RADIUS = 1e-3  # the energy descent gives up below this trust radius [step caps]
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
-                         push_unresisted=True)
+                         push_unresisted=True, rejected_step_fraction=0.5)
 
 
 class FrameStatus(Enum):
@@ -191,6 +194,12 @@ class _NearSet:
         self.r = np.linalg.norm(p, axis=1)
         self.d = np.asarray(self.implant.femoral.signed_distance(p @ rot)[0], dtype=float)
 
+    def renewed(self, q: ArrayLike) -> "_NearSet":
+        """Itself with the reference renewed at ``q`` (so ``gap_bound`` is that of ``q``)."""
+        self._renew(np.asarray(q, dtype=float))
+        self(q)
+        return self
+
     def _moved(self, q: Array) -> tuple[float, float]:
         return (float(np.linalg.norm(q[3:] - self.ref[3:])),
                 float(np.abs(q[:3] - self.ref[:3]).sum()))
@@ -251,14 +260,18 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
           ) -> tuple[float, tuple] | None:
     """Superior position at which the femur, moved along y alone, carries the applied superior
     load, and ``(contact, residual, Jacobian)`` there (:func:`_residual`); None where none is
-    found. Out of contact the femur is first lowered by the smallest gap (plus ``_TOUCH``);
-    then a Newton solve of the monotone 1-D balance ``f(y) = r_y = 0`` with the contact's own
-    derivative ``∂r_y/∂y``: ``f`` is a sum of ramps (every node's pressure grows with its
-    penetration) and so convex, a Newton step from the deep side (``f >= 0``) never crosses the
-    root, one from the shallow side at most once; once both sides are known, a Newton point
-    outside the bracket is replaced by the bracket's false position (secant). Once in contact
-    the femur moves by at most ``_SEAT_RANGE`` (a start far from any seat, e.g. deep in the
-    insert at 20 deg adduction, is left to the pose solve)."""
+    found. Out of contact the femur is lowered by the smallest gap (plus ``_TOUCH``; the near
+    set renewed where its bound of the culled nodes is the smaller); in contact, a Newton solve
+    of the monotone 1-D balance ``f(y) = r_y = 0`` on ``√P``, P the contact's superior force
+    and P* = P - f the force that balances the rest: ``y ← y - 2 (P - √(P P*)) / (∂r_y/∂y)``,
+    exact where P grows as the square of the depth (a foundation on a curved surface) and
+    shorter than a plain Newton step from the shallow side, where P is carried by a few nodes
+    (plain Newton there went to the 1 mm cap and back in 8-10 evaluations on CAD inserts).
+    ``f`` is a sum of ramps (every node's pressure grows with its penetration); once both
+    sides are known, a step outside the bracket is replaced by the bracket's false position
+    (secant), and a step that lifted the femur off goes down by the smallest gap. Once in
+    contact the femur moves by at most ``_SEAT_RANGE`` (a start far from any seat, e.g. deep
+    in the insert at 20 deg adduction, is left to the pose solve)."""
     sup = int(np.flatnonzero(free).tolist().index(_SUPERIOR))
     y = float(q[_SUPERIOR])
 
@@ -267,19 +280,24 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
         trial[_SUPERIOR] = y_t
         return _residual(implant, trial, free, applied, springs, settings, slip, clusters)
 
+    def gap_below(y_t, res_t):  # the smallest distance of any node to the femur at y_t [m]
+        gap = res_t.min_gap_m
+        if not isinstance(clusters, _NearSet):
+            return gap
+        trial = q.copy()
+        trial[_SUPERIOR] = y_t
+        if not np.isfinite(gap):  # no node within the near set's margin (a femur flexed
+            every = np.arange(implant.insert.n_nodes)  # well above the insert)
+            return contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
+        if clusters.gap_bound < gap:  # the culled nodes' bound, loose far from the reference
+            gap = min(gap, clusters.renewed(trial).gap_bound)
+        return gap
+
     state = start
     for _ in range(50):  # lower onto the insert: the vertical gap >= the smallest distance
-        res = state[0]
-        if res.in_contact:
+        if state[0].in_contact:
             break
-        gap = res.min_gap_m
-        if not np.isfinite(gap) and isinstance(clusters, _NearSet):  # no node within the
-            trial = q.copy()  # near set's margin (a femur flexed well above the insert)
-            trial[_SUPERIOR] = y
-            every = np.arange(implant.insert.n_nodes)
-            gap = contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
-        elif isinstance(clusters, _NearSet):  # the nodes culled at this pose are further
-            gap = min(gap, clusters.gap_bound)
+        gap = gap_below(y, state[0])
         if not np.isfinite(gap):
             return None
         y -= gap + _TOUCH
@@ -299,7 +317,14 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
             hi = (y, f)
         if lo is not None and hi is not None and abs(hi[0] - lo[0]) < 1e-12:
             return y, state
-        y_n = y - f / slope if res.in_contact and slope < 0 else np.nan
+        carried = float(res.generalised_force[_SUPERIOR])  # the contact's force P
+        load = carried - f  # the P that balances the rest
+        if res.in_contact and slope < 0 and carried > 0 and load > 0:  # Newton on √P
+            y_n = y - 2.0 * (carried - np.sqrt(carried * load)) / slope
+        elif res.in_contact:
+            y_n = y - f / slope if slope < 0 else np.nan
+        else:  # lifted off: down by the smallest gap
+            y_n = y - (gap_below(y, res) + _TOUCH)
         if lo is not None and hi is not None:
             if not min(lo[0], hi[0]) < y_n < max(lo[0], hi[0]):
                 y_n = hi[0] - hi[1] * (hi[0] - lo[0]) / (hi[1] - lo[1])
@@ -362,7 +387,8 @@ def solve_pose(implant: Implant, pose: ArrayLike, prescribed: ArrayLike,
         tries = [lambda: _eliminated_lm(implant, q, free, stiff, applied, springs, settings,
                                         slip, clusters, scale, step_cap, options,
                                         (res, r, jac))]
-        if free[_LATERAL]:  # a flat valley (a worn groove) traps the LM: follow the force
+        if free[_LATERAL] and (free & ~_STIFF & ~_LATERAL_MASK).any():  # a flat valley (a
+            # worn groove) traps the LM: follow the force along the DOFs left after ML
             tries.append(lambda: _energy_descent(implant, q, free, applied, springs, settings,
                                                  slip, clusters, scale, step_cap))
         for attempt in tries:
@@ -406,16 +432,21 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
     For every trial ``x`` of the soft DOFs, the stiff ones start from the valley tangent
     ``q_k = q_k0 - J_kk⁻¹ J_ks (x - x0)`` at the last Jacobian's point and are balanced by a
     damped Newton solve (:func:`_balance_stiff`); the LM sees the soft residual there and the
-    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. Returns the LM result; its ``value`` is
+    Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. A trial whose soft residual balanced to
+    first order with its own Jacobian, ``r_s - J_sk J_kk⁻¹ r_k``, has a scaled cost over
+    ``_HOPELESS`` times the current point's is rejected without the balance (the balance would
+    have to beat its linearisation by √10 in the residual; rejected trials took 3-7
+    evaluations, now one). Returns the LM result; its ``value`` is
     ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
     ks = np.flatnonzero(stiff[free])
     ss = np.flatnonzero(~stiff[free])
     soft = free & ~stiff
     base = {}
 
-    def reduced(q_at, jac):
+    def reduced(q_at, jac, r_at):
         m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
-        base.update(q=q_at, x=q_at[soft].copy(), m=m)
+        base.update(q=q_at, x=q_at[soft].copy(), m=m,
+                    cost=float(np.sum((r_at[ss] / scale[ss]) ** 2)))
         return jac[np.ix_(ss, ss)] - jac[np.ix_(ss, ks)] @ m
 
     def balanced(q_t):
@@ -424,18 +455,26 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
 
     res, r, jac = start
     q, res, r, jac, ok = balanced(q) if len(ks) else (q, res, r, jac, True)
-    j0 = reduced(q, jac)
 
     def evaluate(x):
         trial = base["q"].copy()
         trial[soft] = x
         trial[stiff] -= base["m"] @ (x - base["x"])
-        q_t, res_t, r_t, jac_t, ok_t = balanced(trial)
+        state = _residual(implant, trial, free, applied, springs, settings, slip, clusters)
+        res_t, r_t, jac_t = state
+        if res_t.in_contact and len(ks):  # the balanced soft residual, to first order
+            guess = (r_t[ss] - jac_t[np.ix_(ss, ks)] @ np.linalg.lstsq(
+                jac_t[np.ix_(ks, ks)], r_t[ks], rcond=1e-12)[0]) / scale[ss]
+            if guess @ guess > _HOPELESS * base["cost"]:  # rejected without its balance
+                return r_t[ss], (trial, res_t, jac_t, False, r_t)
+        q_t, res_t, r_t, jac_t, ok_t = _balance_stiff(
+            implant, trial, free, stiff, ks, applied, springs, settings, slip, clusters,
+            scale[ks], step_cap[ks], start=state)
         return r_t[ss], (q_t, res_t, jac_t, ok_t, r_t)
 
     return levenberg_marquardt(
-        evaluate, lambda x, r_x, value: reduced(value[0], value[2]), q[soft], scale[ss],
-        step_cap[ss], options, jacobian0=j0,
+        evaluate, lambda x, r_x, value: reduced(value[0], value[2], value[4]), q[soft], scale[ss],
+        step_cap[ss], options,
         admissible=lambda value: value[3] and value[1].in_contact,
         start=(r[ss], (q, res, jac, ok, r)))
 
@@ -474,10 +513,12 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     (near the solution, where the energy's minimum and r = 0 part by the normals' mismatch), and the
     region shrinks where the fall is under a quarter of the quadratic model's (an estimate of
     the fall from the work of the force let large steps across a changing contact patch
-    cycle). Returns a
-    :class:`LeastSquaresResult` whose ``value`` is ``(pose, contact, Jacobian on the free
-    DOFs, balanced, residual on them)``."""
-    stiff = free & (_STIFF | (np.arange(6) == _LATERAL))
+    cycle). The descent gives up when the region is below ``_MIN_RADIUS`` of a cap (1 µm,
+    0.002°: less than a third of the 3 µm over which a 0.5 N AP tolerance spans at the
+    1.7e5 N/m of a light-load JW frame; on a rough floor every smaller trial was rejected,
+    20 halvings at 2-5 evaluations each). Returns a :class:`LeastSquaresResult` whose
+    ``value`` is ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
+    stiff = free & (_STIFF | _LATERAL_MASK)
     ks, ss = np.flatnonzero(stiff[free]), np.flatnonzero(~stiff[free])
     soft = free & ~stiff
 
@@ -490,7 +531,7 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     cap = step_cap[ss]
     a = np.sqrt(cap / scale[ss])  # x = a z: K in z is a K a, the force a r
     its, schur, radius = 0, np.zeros((len(ss), len(ss))), 1.0
-    while its < settings.max_iterations and radius > 1e-6 and not (
+    while its < settings.max_iterations and radius > _MIN_RADIUS and not (
             ok and np.max(np.abs(r / scale), initial=0.0) <= 1.0):
         its += 1
         m = np.linalg.lstsq(jac[np.ix_(ks, ks)], jac[np.ix_(ks, ss)], rcond=1e-12)[0]
@@ -499,7 +540,7 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
         k = 0.5 * (k + k.T)
         k += max(1.0 - float(np.linalg.eigvalsh(k).min()), 0.0) * np.eye(len(ss))
         dz = np.linalg.solve(k, a * r[ss])
-        while radius > 1e-6:
+        while radius > _MIN_RADIUS:
             dz *= min(1.0, radius / float(np.max(np.abs(a * dz) / cap)))
             dx = a * dz
             trial = q.copy()
@@ -511,8 +552,8 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
             model = (a * r[ss]) @ dz - 0.5 * dz @ k @ dz
             size = float(np.max(np.abs(dx) / cap))
             worst = np.max(np.abs(r_t / scale), initial=0.0)
-            if ok_t and res_t.in_contact and (fall > 0 or worst < 0.5 * np.max(np.abs(
-                    r / scale), initial=0.0)):
+            if ok_t and res_t.in_contact and (fall > 0 or worst <= 1.0 or worst < 0.5 * np.max(
+                    np.abs(r / scale), initial=0.0)):
                 if fall < 0.25 * model:  # the quadratic model failed: a smaller region
                     radius = 0.5 * size
                 elif fall > 0.75 * model and size > 0.99 * radius:
@@ -527,12 +568,14 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
 
 
 def _balance_stiff(implant, q, free, stiff, ks, applied, springs, settings, slip, clusters,
-                   tolerance, step_cap, max_iterations: int = 12):
+                   tolerance, step_cap, max_iterations: int = 12, start=None):
     """Newton on the stiff DOFs alone (the others held) until their scaled residuals are
     below ``_BALANCE_TOLERANCE``, halving a step that does not lower them; returns
-    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs)."""
+    ``(pose, contact, residual, Jacobian, balanced)`` (the last two on the free DOFs).
+    ``start``: :func:`_residual` at ``q`` where the caller has it."""
     q = q.copy()
-    res, r, jac = _residual(implant, q, free, applied, springs, settings, slip, clusters)
+    res, r, jac = (_residual(implant, q, free, applied, springs, settings, slip, clusters)
+                   if start is None else start)
     for _ in range(max_iterations):
         rk = r[ks] / tolerance
         if not res.in_contact or np.max(np.abs(rk)) <= _BALANCE_TOLERANCE:
@@ -585,12 +628,15 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     loading's own free-DOF values since that frame (zero where the loading holds them constant;
     for an FDK cycle, the FDK's solved motion), or from ``guesses[i]`` ((n, 6) poses in the
     loading's frame) where given, and from the former where that fails; a failed frame's pose
-    is no warm start. A frame that stalls in contact inside the dish is solved once more from
-    its stalled pose (a fresh Jacobian and damping: DM's frame 93 then converges in 13
-    evaluations, where the path following took 910). A frame that still fails is
-    re-approached in ``n_substeps``
-    load / motion increments from the last converged frame (path following; before any, from a
-    tenth of its load), then restarted from the loading's own initial guess; the best of the
+    is no warm start. After two consecutive converged frames in contact, a free superior DOF
+    also goes on by its own solved change over the last frame: flexion about a fitted axis
+    that is not the condyles' centre of curvature raises or lowers the femur by up to 0.1 mm
+    a frame (DM), which the seat had to find again every stance frame. A frame that stalls in
+    contact inside the dish is solved once more from its stalled pose (a fresh Jacobian and
+    damping: DM's frame 93 then converged in 13 evaluations, where the path following took
+    910). A frame that still fails is re-approached in ``n_substeps`` load / motion increments
+    from the last converged frame (path following; before any, from a tenth of its load), then
+    restarted from the loading's own initial guess; the best of the
     tries is kept. A pose whose superior or adduction DOF has left the insert's dish
     (:func:`_dish_bounds`, measured from the loading's pose) is never accepted: it counts as
     not converged, and a try inside the dish is preferred."""
@@ -626,6 +672,10 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
             return pose[0]
         q = out[seed].pose.copy()
         q[free] += pose[i, free] - pose[seed, free]
+        if free[_SUPERIOR] and seed == i - 1 and seed >= 1 and (
+                out[seed - 1].status is FrameStatus.CONVERGED):  # the superior DOF's trend
+            q[_SUPERIOR] += (out[seed].pose[_SUPERIOR] - out[seed - 1].pose[_SUPERIOR]
+                             - (pose[seed, _SUPERIOR] - pose[seed - 1, _SUPERIOR]))
         return q
 
     for i in range(loading.n_frames):
