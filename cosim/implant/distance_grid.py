@@ -78,6 +78,16 @@ _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
 _OFFSETS = np.stack(np.meshgrid(_STENCIL, _STENCIL, _STENCIL, indexing="ij"), -1).reshape(-1, 3)
 _SUB_CELLS = np.array(list(np.ndindex(SUB, SUB, SUB)))  # a kink cell's sub-cells, row-major
+# per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
+# smooth cell none of whose points the bounds can put beyond the band (interpolated like 3); 6
+# an unclassified cell whose points queried so far were all beyond the band (checked per
+# point); the points of 1, 2 and 6 get the bounds first, then 1 the interpolation, 2 the exact
+# distance
+_UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7)
+_INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
+_PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
+                 dtype=np.int8)  # the query path of each cell state
+_MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
 
@@ -147,8 +157,9 @@ class DistanceGrid:
         self._values = np.zeros(tuple(self.shape))  # zeros: pages are allocated when filled
         self._normals = np.zeros((*self.shape, 3), dtype=np.float32)
         self._filled = np.zeros(tuple(n_blocks), dtype=bool)
-        # per cell: 0 not classified, 1 smooth, 2 kink; + 2 when its corners prove |d| <= band
-        self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)
+        self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)  # _UNKNOWN ... _FAR
+        self._cell_state.flat[0] = _FAR  # where the points outside the grid look (far by box)
+        self._memo: tuple[bytes, Array, Array] | None = None  # the last query and its answer
         # per smooth cell: 1 + its row in _coef (the tricubic coefficients); per kink cell in
         # the band: 1 + its row in _kink_span (start, count of its faces in _kink_faces); 0 before
         self._slot = np.zeros(tuple(self.shape), dtype=np.int32)
@@ -238,7 +249,7 @@ class DistanceGrid:
         """(n,) whether the interpolation may be used in each cell (flat node index of its
         lower corner; classified once per cell, when its coefficients are stored)."""
         state = self._cell_state.ravel()[flat]
-        unknown = state == 0
+        unknown = state == _UNKNOWN
         if unknown.any():
             new = np.unique(flat[unknown])
             node = new[:, None] + self._offsets[None]
@@ -263,7 +274,7 @@ class DistanceGrid:
                     + 1.5 * np.sqrt(3.0) * self.spacing
                 self._store_kink_faces(new[kink], reach)
             state = self._cell_state.ravel()[flat]
-        return (state == 1) | (state == 3)
+        return (state == _SMOOTH) | (state == _SMOOTH_BAND) | (state == _SMOOTH_NEAR)
 
     def _store(self, cells: NDArray[np.int64], coef: Array) -> None:
         """Append the (m, 64) coefficients of the m cells (flat lower-corner node indices)."""
@@ -374,14 +385,26 @@ class DistanceGrid:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
         gradient of the interpolant) at (n, 3) points [m]; where the coarse level proves a point
         further than ``band`` from the surface, a lower (outside) or upper (inside) bound of
-        the distance instead (see the module docstring)."""
+        the distance instead (see the module docstring). A query of exactly the previous
+        query's points gets copies of its answer."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
+        key = p.tobytes()
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1].copy(), self._memo[2].copy()
+        d, normal = self._query(p)
+        self._memo = (key, d.copy(), normal.copy())
+        return d, normal
+
+    def _query(self, p: Array) -> tuple[Array, Array]:
+        """:meth:`signed_distance` of (n, 3) points: one lookup of their cells' states sends
+        each point down one path (interpolation, a kink cell's sub-grid, the bounds alone, or
+        :meth:`_general`)."""
         g = (p - self.origin) / self.spacing
         cell = np.floor(g).astype(np.int64)
         in_grid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
-        cells = np.where(in_grid, cell @ self._strides, 0)  # cell 0 is never classified
-        state = self._cell_state.ravel()[cells]
-        ready = state == 3  # smooth, and its corners prove |d| <= band
+        cells = np.where(in_grid, cell @ self._strides, 0)  # cell 0 is _FAR
+        path = _PATH[self._cell_state.ravel()[cells]]
+        ready = path == _INTERPOLATE
         if ready.all():
             return self._interpolate(cells, g - cell)
         d = np.empty(len(p))
@@ -389,28 +412,47 @@ class DistanceGrid:
         t = g - cell
         rows = self._slot.ravel()[cells] - 1
         interpolated = ready.copy()
-        kink = state == 4  # a kink whose corners prove |d| <= band: what _general gives too
+        kink = path == _IN_KINK  # a kink whose corners prove |d| <= band: what _general gives
         exact = np.zeros(0, dtype=np.int64)
         if kink.any():  # one interpolation with the ready points for its smooth sub-cells
             k = np.flatnonzero(kink)
             rows[k], t[k], smooth = self._sub_rows(t[k], cells[k])
             interpolated[k[smooth]] = True
             exact = k[~smooth]
+        rest = path == _GENERAL
+        bound = np.flatnonzero(path == _BOUND)
+        if len(bound):
+            d[bound], normal[bound], decided = self._bounds(p[bound])
+            undecided = bound[~decided]
+            if len(undecided):  # as _general: interpolated in a smooth cell, exact in a kink
+                state = self._cell_state.ravel()[cells[undecided]]
+                interpolated[undecided[state == _SMOOTH]] = True
+                exact = np.concatenate([exact, undecided[state == _KINK]])
+                wrong = undecided[state == _FAR]  # the guess of a _FAR cell was wrong there
+                self._cell_state.ravel()[cells[wrong[in_grid[wrong]]]] = _UNKNOWN
+                rest[wrong] = True
         i = np.flatnonzero(interpolated)
         if len(i):
             d[i], normal[i] = self._interpolate_rows(rows[i], t[i])
         if len(exact):
-            d[exact], normal[exact] = self._exact_in_kinks(p[exact], cells[exact])
-        rest = np.flatnonzero(~ready & ~kink)
+            kink_band = self._cell_state.ravel()[cells[exact]] == _KINK_BAND
+            e, k = exact[kink_band], exact[~kink_band]
+            if len(e):
+                d[e], normal[e] = self._exact_in_kinks(p[e], cells[e])
+            if len(k):  # outside the band's proof: the exact distance of the k-d tree
+                d[k], normal[k] = self.exact.signed_distance(p[k])
+        rest = np.flatnonzero(rest)
         if len(rest):
             d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
                                                   cells[rest])
         return d, normal
 
-    def _general(self, p: Array, g: Array, cell: NDArray[np.int64], in_grid: NDArray[np.bool_],
-                 cells: NDArray[np.int64]) -> tuple[Array, Array]:
-        """:meth:`signed_distance` of points outside the cells known to be smooth and in the
-        band: box and far-field bounds, classification, interpolation or the exact distance."""
+    def _bounds(self, p: Array, skip: NDArray[np.bool_] | None = None
+                ) -> tuple[Array, Array, NDArray[np.bool_]]:
+        """The bounds of the distance at (n, 3) points beyond the band (module docstring): the
+        distance to the mesh's box where that exceeds ``band``, else the coarse level's
+        Lipschitz bound where it proves ``|d| > band`` (not tried at the points ``skip``), with
+        their normals, and which points they decide (the others' values are meaningless)."""
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))
         gap = np.maximum(self._mesh_box[0] - p, 0) + np.minimum(self._mesh_box[1] - p, 0)
@@ -418,8 +460,7 @@ class DistanceGrid:
         far = box > self.band
         normal[far] = -gap[far] / box[far, None]
         d[far] = box[far]
-        # a cell whose corners prove |d| <= band needs no far-field test (it cannot decide)
-        rest = np.flatnonzero(~far & ~(in_grid & (self._cell_state.ravel()[cells] >= 3)))
+        rest = np.flatnonzero(~far if skip is None else ~far & ~skip)
         if len(rest):
             lower, upper, grad, covered = self._far_field(p[rest])
             decided = covered & ((lower > self.band) | (upper < -self.band))
@@ -427,12 +468,24 @@ class DistanceGrid:
             d[sel] = np.where(lower[decided] > self.band, lower[decided], upper[decided])
             normal[sel] = grad[decided]
             far[sel] = True
+        return d, normal, far
+
+    def _general(self, p: Array, g: Array, cell: NDArray[np.int64], in_grid: NDArray[np.bool_],
+                 cells: NDArray[np.int64]) -> tuple[Array, Array]:
+        """:meth:`signed_distance` of points outside the cells known to be smooth and in the
+        band: box and far-field bounds, classification, interpolation or the exact distance;
+        then the cells are promoted where the bounds decide all their points alike
+        (:meth:`_promote`)."""
+        state = self._cell_state.ravel()[cells]
+        # a cell whose corners prove |d| <= band needs no far-field test (it cannot decide)
+        d, normal, far = self._bounds(p, in_grid & ((state == _SMOOTH_BAND) |
+                                                    (state == _KINK_BAND)))
         inside = ~far & in_grid
         idx = np.flatnonzero(inside)
         if len(idx):
             c = cell[idx]
             flat = cells[idx]
-            new = self._cell_state.ravel()[flat] == 0  # a classified cell's nodes are filled
+            new = self._cell_state.ravel()[flat] == _UNKNOWN  # a classified cell is filled
             if new.any():
                 self._ensure_filled(c[new] - 1, c[new] + 2)
             smooth = self._smooth(flat)
@@ -440,14 +493,62 @@ class DistanceGrid:
             d[s], normal[s] = self._interpolate(flat[smooth], g[s] - c[smooth])
             inside[idx[~smooth]] = False
         exact = ~(far | inside)
-        kink = exact & in_grid & (self._cell_state.ravel()[cells] == 4)
+        kink = exact & in_grid & (self._cell_state.ravel()[cells] == _KINK_BAND)
         if kink.any():
             d[kink], normal[kink] = self._in_kinks(p[kink], g[kink] - cell[kink],
                                                    cells[kink])
         exact &= ~kink
         if exact.any():
             d[exact], normal[exact] = self.exact.signed_distance(p[exact])
+        self._promote(cells[in_grid], far[in_grid])
         return d, normal
+
+    def _promote(self, flat: NDArray[np.int64], far: NDArray[np.bool_]) -> None:
+        """Give cells a state that sends their next queries down one path, from the general
+        path's points (flat lower-corner indices of their cells, in the grid) and which of
+        them the bounds decided (``far``): an unclassified cell all of whose points were
+        beyond the band becomes _FAR (a guess checked per point: a wrong one costs a general
+        query, and the cell is then classified), a smooth cell none of whose points the
+        bounds can put beyond the band _SMOOTH_NEAR (proven, below, so that its points get
+        the interpolation the general path gives them).
+
+        Proof for _SMOOTH_NEAR: a point of the cell lies in the cell's box B (up to rounding,
+        covered by ``_MARGIN``) and in a coarse cell C, one of the at most 2 per axis that B
+        touches; then ``lower <= max_c (d_c - dist(c, B))`` and ``upper >= min_c (d_c +
+        dist(c, B))`` over C's corners c, and the box distance is at most its largest value
+        at B's corners (it is convex)."""
+        cells, mixed = np.unique(flat, return_inverse=True)
+        n_near = np.bincount(mixed.ravel(), ~far, minlength=len(cells))
+        state = self._cell_state.ravel()[cells]
+        guess = cells[(state == _UNKNOWN) & (n_near == 0)]
+        self._cell_state.ravel()[guess] = _FAR
+        cells = cells[state == _SMOOTH]
+        if len(cells) == 0:
+            return
+        n = np.stack(np.unravel_index(cells, tuple(self.shape)), axis=1)  # (m, 3) fine index
+        h, band = self.spacing, self.band
+        corner = self.origin + (n[:, None, :] + _CORNERS[None]) * h  # (m, 8, 3) B's corners
+        gap = np.maximum(self._mesh_box[0] - corner, 0) + np.minimum(self._mesh_box[1] - corner,
+                                                                    0)
+        near = np.sqrt((gap * gap).sum(axis=2)).max(axis=1) <= band - _MARGIN
+        cs = np.array(self._coarse.shape)
+        ready = self._coarse_ready.ravel()
+        lo = (n - (n % COARSE == 0)) // COARSE  # the coarse cells B can touch, per axis
+        hi = (n + 1) // COARSE
+        for pick in _CORNERS:
+            cc = np.where(pick == 1, hi, lo)  # (m, 3) one candidate coarse cell C
+            inside = np.all((cc >= 0) & (cc < self.shape // COARSE), axis=1)
+            base = (cc[:, 0] * cs[1] + cc[:, 1]) * cs[2] + cc[:, 2]
+            known = inside & ready[np.where(inside, base, 0)]
+            dc = self._coarse.ravel()[np.where(known, base, 0)[:, None]
+                                      + self._coarse_offsets[None]]  # (m, 8)
+            node = (cc[:, None, :] + _CORNERS[None]) * COARSE  # C's corners, fine units
+            out = np.maximum(np.maximum(n[:, None, :] - node, node - n[:, None, :] - 1), 0)
+            dist = np.sqrt((out * out).sum(axis=2)) * h
+            # a candidate outside the coarse level never decides (``covered``)
+            near &= ~inside | known & ((dc - dist).max(axis=1) <= band - _MARGIN) \
+                & ((dc + dist).min(axis=1) >= -band + _MARGIN)
+        self._cell_state.ravel()[cells[near]] = _SMOOTH_NEAR
 
     def _interpolate(self, flat: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Cubic convolution of the 64 nodes around each point (flat lower-corner index of a
