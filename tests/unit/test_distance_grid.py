@@ -6,6 +6,9 @@ import pytest
 from cosim.core.frames import pose_matrix, transform_points
 from cosim.implant import DESIGNS, build_implant, load_implant
 from cosim.implant.distance_grid import (
+    _FAR,
+    _SMOOTH,
+    _SMOOTH_NEAR,
     SUB,
     DistanceGrid,
     _catmull_rom,
@@ -250,3 +253,73 @@ def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distanc
     for chunk in np.array_split(rng.permutation(len(p)), 9):
         d_other[chunk] = other.signed_distance(p[chunk])[0]
     assert np.array_equal(d_other, d)
+
+
+def _shell_points(proximity, n, seed):
+    """Points from 1 to 4 mm off random vertices along their pseudo-normals, both sides: the
+    band's edge (2 mm), where the bounds decide some points and not others."""
+    rng = np.random.default_rng(seed)
+    i = rng.choice(len(proximity.vertices), n)
+    offset = rng.uniform(1e-3, 4e-3, n) * rng.choice([-1.0, 1.0], n)
+    return proximity.vertices[i] + offset[:, None] * proximity._vertex_normals[i]
+
+
+def _cell_points(grid, flat, per_cell, rng):
+    """``per_cell`` random points in each cell (flat lower-corner indices)."""
+    node = np.stack(np.unravel_index(flat, tuple(grid.shape)), axis=1)
+    t = rng.random((len(flat), per_cell, 3))
+    return (grid.origin + (node[:, None] + t) * grid.spacing).reshape(-1, 3)
+
+
+def test_promoted_cells_keep_the_general_paths_values(femur):
+    """Near the band's edge, once the general path has seen a cell's points, a smooth cell
+    that the bounds cannot put beyond the band becomes _SMOOTH_NEAR (interpolated with no
+    far-field test) and an unclassified cell all of whose points were beyond it _FAR (the
+    bounds alone). The values stay bit for bit those of a fresh grid's general path, and at
+    random points of every _SMOOTH_NEAR cell the box and coarse bounds decide none (the proof
+    behind skipping them)."""
+    p = _shell_points(femur, 3000, seed=11)
+    grid = DistanceGrid(femur, spacing=0.5e-3)
+    first, _ = grid.signed_distance(p)
+    states = np.bincount(grid._cell_state.ravel(), minlength=7)
+    assert states[_SMOOTH_NEAR] >= 50 and states[_FAR] >= 50 and states[_SMOOTH] >= 10
+    again, _ = grid.signed_distance(p[::-1])
+    assert np.array_equal(again[::-1], first)
+    fresh = DistanceGrid(femur, spacing=0.5e-3)
+    order = np.random.default_rng(12).permutation(len(p))
+    d_fresh = np.empty(len(p))
+    for chunk in np.array_split(order, 5):
+        d_fresh[chunk] = fresh.signed_distance(p[chunk])[0]
+    assert np.array_equal(d_fresh, first)
+    near = np.flatnonzero(grid._cell_state.ravel() == _SMOOTH_NEAR)
+    q = _cell_points(grid, near, 8, np.random.default_rng(13))
+    _, _, decided = grid._bounds(q)
+    assert not decided.any()
+
+
+def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
+    """A cell marked _FAR whose point the bounds do not decide (a guess made from other
+    points) gets the general path's value and is classified; the guess is not made again."""
+    p = _near_points(femur, 200, 0.5e-3, seed=14)
+    d_ref, n_ref = DistanceGrid(femur, spacing=0.5e-3).signed_distance(p)
+    grid = DistanceGrid(femur, spacing=0.5e-3)
+    flat = np.floor((p - grid.origin) / grid.spacing).astype(np.int64) @ grid._strides
+    grid._cell_state.ravel()[flat] = _FAR  # as if only far points had been seen there
+    d, n = grid.signed_distance(p)
+    assert np.array_equal(d, d_ref) and np.array_equal(n, n_ref)
+    assert not (grid._cell_state.ravel()[flat] == _FAR).any()
+
+
+def test_a_repeated_query_gets_copies_of_the_same_answer(femur):
+    """The previous query's points get its answer again (the memo), as copies: changing a
+    returned array does not change the next answer."""
+    grid = DistanceGrid(femur, spacing=0.5e-3)
+    p = _near_points(femur, 100, 1e-3, seed=15)
+    d, n = grid.signed_distance(p)
+    keep = d.copy(), n.copy()
+    d[:] = 0.0
+    n[:] = 0.0
+    d2, n2 = grid.signed_distance(p.copy())
+    assert np.array_equal(d2, keep[0]) and np.array_equal(n2, keep[1])
+    d3, _ = grid.signed_distance(p + 1e-4)
+    assert not np.array_equal(d3, keep[0])
