@@ -17,6 +17,19 @@ further than ``band`` from the surface, the bound is returned (outside: a lower 
 upper bound) with the coarse gradient direction as normal: enough for contact (out of contact),
 Lipschitz culling and gap bounds, which only need d from below there.
 
+Paths: each cell has a state (not classified; smooth or kink, with or without the corners'
+proof ``min_c |D_c| + √3 h <= band`` that all its points are in the band; smooth and never
+beyond the band by the bounds; beyond the band), and one lookup of the query points' cell
+states sends each point down one path: interpolation, a kink cell's sub-grid, the bounds (then
+the interpolation or the exact distance where they do not decide), or the general path (box,
+far field, classification) for cells not seen before. After a general query, a smooth cell
+whose box the bounds provably cannot put beyond the band (checked against every coarse cell
+the box touches, at the distances of its corners from the cell's box) skips the far-field test,
+and an unclassified cell all of whose points were beyond the band gets the bounds alone (a
+guess, checked per point; a wrong one falls back to the general path). The values are those
+of the general path, bit for bit. The last query and its answer are kept: the same points
+again get copies of it.
+
 Interpolation
 -------------
 Cubic convolution (Keys 1981, IEEE Trans ASSP 29:1153, a = -1/2; Catmull-Rom) in each direction:
