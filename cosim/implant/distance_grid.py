@@ -27,8 +27,7 @@ whose box the bounds provably cannot put beyond the band (checked against every 
 the box touches, at the distances of its corners from the cell's box) skips the far-field test,
 and an unclassified cell all of whose points were beyond the band gets the bounds alone (a
 guess, checked per point; a wrong one falls back to the general path). The values are those
-of the general path, bit for bit. The last query and its answer are kept: the same points
-again get copies of it.
+of the general path, bit for bit.
 
 Interpolation
 -------------
@@ -172,7 +171,6 @@ class DistanceGrid:
         self._filled = np.zeros(tuple(n_blocks), dtype=bool)
         self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)  # _UNKNOWN ... _FAR
         self._cell_state.flat[0] = _FAR  # where the points outside the grid look (far by box)
-        self._memo: tuple[bytes, Array, Array] | None = None  # the last query and its answer
         # per smooth cell: 1 + its row in _coef (the tricubic coefficients); per kink cell in
         # the band: 1 + its row in _kink_span (start, count of its faces in _kink_faces); 0 before
         self._slot = np.zeros(tuple(self.shape), dtype=np.int32)
@@ -398,20 +396,10 @@ class DistanceGrid:
         """(n,) signed distance [m] (> 0 outside) and (n, 3) unit outward normal (the normalised
         gradient of the interpolant) at (n, 3) points [m]; where the coarse level proves a point
         further than ``band`` from the surface, a lower (outside) or upper (inside) bound of
-        the distance instead (see the module docstring). A query of exactly the previous
-        query's points gets copies of its answer."""
+        the distance instead (see the module docstring). One lookup of the points' cell
+        states sends each point down one path (interpolation, a kink cell's sub-grid, the
+        bounds, or :meth:`_general`)."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        key = p.tobytes()
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1].copy(), self._memo[2].copy()
-        d, normal = self._query(p)
-        self._memo = (key, d.copy(), normal.copy())
-        return d, normal
-
-    def _query(self, p: Array) -> tuple[Array, Array]:
-        """:meth:`signed_distance` of (n, 3) points: one lookup of their cells' states sends
-        each point down one path (interpolation, a kink cell's sub-grid, the bounds alone, or
-        :meth:`_general`)."""
         g = (p - self.origin) / self.spacing
         cell = np.floor(g).astype(np.int64)
         in_grid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)

@@ -309,17 +309,3 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
     assert np.array_equal(d, d_ref) and np.array_equal(n, n_ref)
     assert not (grid._cell_state.ravel()[flat] == _FAR).any()
 
-
-def test_a_repeated_query_gets_copies_of_the_same_answer(femur):
-    """The previous query's points get its answer again (the memo), as copies: changing a
-    returned array does not change the next answer."""
-    grid = DistanceGrid(femur, spacing=0.5e-3)
-    p = _near_points(femur, 100, 1e-3, seed=15)
-    d, n = grid.signed_distance(p)
-    keep = d.copy(), n.copy()
-    d[:] = 0.0
-    n[:] = 0.0
-    d2, n2 = grid.signed_distance(p.copy())
-    assert np.array_equal(d2, keep[0]) and np.array_equal(n2, keep[1])
-    d3, _ = grid.signed_distance(p + 1e-4)
-    assert not np.array_equal(d3, keep[0])
