@@ -10,7 +10,7 @@ from cosim.core.frames import Side
 from cosim.msk.dynamics import right_leg_states
 from cosim.msk.fdk import FdkScheme, FdkSettings, build_knee, fdk_trial, patellar_geometry
 from cosim.msk.fdk.joint import joint_step
-from cosim.msk.fdk.solver import _grf_function
+from cosim.msk.fdk.solver import _frame_settled, _grf_function
 from cosim.msk.knee_cycle import MskSettings, model_for_trial
 from cosim.msk.trials.generic_gait import generic_gait
 from cosim.msk.verification import CondyleContact, GrooveContact
@@ -23,14 +23,15 @@ class _Implant:
     side, neutral_pose = Side.RIGHT, NEUTRAL
 
 
-def _gait_state(frame, patellofemoral=None):
-    """The FDK workspace on the generic 21-frame cycle and one frame's arguments (q, v, a,
-    ground reaction) and a state ``z`` near the neutral pose at that frame's flexion."""
+def _gait_state(frame, patellofemoral=None, settings=None):
+    """The FDK workspace (``settings``, default :class:`FdkSettings`) on the generic 21-frame
+    cycle and one frame's arguments (q, v, a, ground reaction) and a state ``z`` near the
+    neutral pose at that frame's flexion."""
     trial = generic_gait(n_frames=21)
     msk = MskSettings()
     lm = model_for_trial(trial, np.asarray(NEUTRAL), msk)
     st = right_leg_states(lm, trial, None, msk.filter)
-    knee = build_knee(lm, JOINT_LINE, CondyleContact(), FdkSettings(), msk,
+    knee = build_knee(lm, JOINT_LINE, CondyleContact(), settings or FdkSettings(), msk,
                       patellofemoral=patellofemoral)
     args = (st.q[frame], st.v[frame], st.a[frame],
             _grf_function(lm, st.grf_force_N[frame], st.grf_point_m[frame],
@@ -143,3 +144,18 @@ def test_joint_free_patella_frames_meet_the_residual_check():
     assert np.all(np.abs(joint.patella_residual) <= FdkSettings().moment_tolerance_Nm)
     d = np.abs(joint.pose - alt.pose)
     assert np.degrees(d[:, 1:3]).max() < 0.5 and d[:, 3:].max() < 5e-4
+
+
+def test_a_differenced_jacobian_is_stored_with_its_tensions():
+    """With a free patella on the analytic groove (no secant update) the frame's convergence
+    test that differences a Jacobian stores the tensions it was taken with: the next test adds
+    the quadriceps' part of the tension change since (zero here: the same state and tensions,
+    so the same settled answer), not of the whole tension over a stale or missing one."""
+    button, groove = patellar_geometry(interference_m=1e-3)
+    loose = FdkSettings(force_tolerance_N=1e9, moment_tolerance_Nm=1e9)  # the pose test only
+    knee, args, z = _gait_state(6, GrooveContact(button, groove), loose)
+    sol, ev = knee.recruit_and_evaluate(*args, z)
+    assert not knee.secant and None not in knee.jacobian
+    first = _frame_settled(knee, args, z, ev, sol.force_N)
+    np.testing.assert_array_equal(knee.jacobian_force[None], sol.force_N)
+    assert _frame_settled(knee, args, z, ev, sol.force_N) == first

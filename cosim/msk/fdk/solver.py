@@ -342,8 +342,8 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
         jac = knee.fresh_jacobian(knee.held(args, force), z, ev.residual, None, ev.pf_contact)
         if knee.secant:
             knee.store_jacobian(None, z, jac, var, rows, force)
-        else:
-            knee.jacobian[None] = jac
+        else:  # with its tensions: the next test adds the quadriceps' part of their change
+            knee.jacobian[None], knee.jacobian_force[None] = jac, force
     return settled(knee, ev.residual, jac)
 
 
