@@ -196,7 +196,8 @@ class FdkSettings:
                 raise InputError(f"must be > 0, got {getattr(self, name)!r}",
                                  f"FdkSettings.{name}")
         if self.joint_stall_iterations < 1:
-            raise InputError("must be >= 1", "FdkSettings.joint_stall_iterations")
+            raise InputError(f"must be >= 1, got {self.joint_stall_iterations!r}",
+                             "FdkSettings.joint_stall_iterations")
         if self.coupled_iterations < 0:
             raise InputError("must be >= 0", "FdkSettings.coupled_iterations")
         if self.quadriceps_tone_N < 0:
@@ -213,12 +214,6 @@ class FdkSettings:
     def tolerance(self) -> NDArray[np.float64]:
         """(5,) residual tolerance per secondary DOF [N m, N m, N, N, N]."""
         return np.where(ROTATIONAL, self.moment_tolerance_Nm, self.force_tolerance_N)
-
-    @property
-    def pose_tolerance(self) -> NDArray[np.float64]:
-        """(5,) largest predicted Newton step of a converged frame per secondary DOF [rad, rad,
-        m, m, m]."""
-        return np.where(ROTATIONAL, self.pose_tolerance_rad, self.pose_tolerance_m)
 
     @property
     def regularisation(self) -> NDArray[np.float64]:
