@@ -174,7 +174,7 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
     if scheme is not None:  # (default: FdkSettings's)
         settings = replace(settings, scheme=scheme)
     print(f"{'trial':<6}{'RMSE m':>8}{'r m':>6}{'RMSE l':>8}{'r l':>6}{'RMSE t':>8}{'r t':>6}"
-          f"{'peak t':>8}{'conv':>9}{'time s':>8}")
+          f"{'peak t':>8}{'conv':>9}{'time s':>8}{'handed':>8}{'unset':>7}")
     for name in ("ss1", "ss3", "ss8", "ss9", "ss11"):
         trial = load_grand_challenge_trial(root, "PS", name, grf_filter=grf)
         if msk is None:
@@ -188,6 +188,7 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
         res, t, _ = run(implant, trial, settings, free_patella, msk)
         bw = trial.body_weight_N
         conv = f"{int(res.converged.sum())}/{len(res.converged)}"
+        counts = f"{res.solver_counts['handovers']:8d}{res.solver_counts['unsettled']:7d}"
         if trial.name in etibia:
             m = etibia[trial.name].resampled(trial.gait_percent)
             row = [rmse(res.force_medial_N, m.medial_N) / bw,
@@ -198,10 +199,10 @@ def validate(data_dir, element_size, keep_pcl=False, free_patella=False, figures
                    pearson_r(res.force_total_N, m.total_N)]
             print(f"{name:<6}" + "".join(f"{v:8.2f}" if k % 2 == 0 else f"{v:6.2f}"
                                          for k, v in enumerate(row))
-                  + f"{res.force_total_N.max() / bw:8.2f}{conv:>9}{t:8.1f}")
+                  + f"{res.force_total_N.max() / bw:8.2f}{conv:>9}{t:8.1f}{counts}")
         else:
             print(f"{name:<6}{'(no measurement)':>42}{res.force_total_N.max() / bw:8.2f}"
-                  f"{conv:>9}{t:8.1f}  peak medial {res.force_medial_N.max() / bw:.2f}, "
+                  f"{conv:>9}{t:8.1f}{counts}  peak medial {res.force_medial_N.max() / bw:.2f}, "
                   f"lateral {res.force_lateral_N.max() / bw:.2f} BW")
             if figures is not None:
                 conf = "fdk-free" if free_patella else "fdk"
@@ -272,6 +273,9 @@ def report(res, t_fdk, label, t_rigid, free):
           f"LM iterations mean {res.iterations.mean():.1f}, max {res.iterations.max()}, "
           f"max regularisation share {res.regularisation_share.max():.4f}; solve CPU "
           f"{tm['cpu']:.2f} s")
+    counts = getattr(res, "solver_counts", {})
+    print(f"  joint frames handed over {counts.get('handovers', 0)}, accepted on the residual "
+          f"with the pose unsettled {counts.get('unsettled', 0)}")
     if free:
         pfl = -np.degrees(res.patella_q[:, 3])
         flex = np.degrees(res.pose[:, 0])
@@ -307,7 +311,8 @@ def main():
     ap.add_argument("--baseline", metavar="REV",
                     help="also run each cycle, first, with the library of this git revision")
     ap.add_argument("--tolerance-scale", type=float, default=1.0,
-                    help="FDK residual tolerances times this (default 1: 1 N, 0.05 N m)")
+                    help="FDK residual and pose tolerances times this (default 1: 1 N, "
+                         "0.05 N m, 1e-6 m, 0.01 deg)")
     ap.add_argument("--scheme", choices=("alternation", "joint", "both"),
                     help="the FDK scheme(s) of the cycles (default FdkSettings.scheme's)")
     ap.add_argument("--save", help=argparse.SUPPRESS)  # a --baseline subprocess's results

@@ -451,6 +451,7 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
                         else frames[-1].z[given] + start[i, given] - start[i - 1, given])
         elif i > 1:  # predictor: the last solution + its last increment (linear extrapolation)
             z += _increment(knee, frames[-2].z, frames[-1].z)
+        unsettled = knee.counts["unsettled"]
         fr = solve_frame(knee, q[i], v[i], a[i], grfs[i], z)
         if not fr.converged and i > 0:
             fr = _substepped(knee, q[i], v[i], a[i], grfs[i], frames[-1].z, pose0[i, 0], fr)
@@ -463,6 +464,9 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
         if i == 0:  # what the same frame of the next solve (epoch) starts from
             carried = {b: (np.array(j), knee.jacobian_force.get(b))
                        for b, j in knee.jacobian.items()}
+        if knee.counts["unsettled"] > unsettled:
+            log.info("FDK frame %d (%.0f %%): converged on its residual, its pose unsettled "
+                     "(solver_counts['unsettled'])", i, gait_percent[i])
         if not fr.converged:
             log.warning("FDK frame %d (%.0f %%): %s, residual %s", i, gait_percent[i],
                         fr.status.value, np.array2string(fr.evaluation.residual, precision=3))
