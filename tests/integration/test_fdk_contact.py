@@ -174,3 +174,27 @@ def test_a_carried_jacobian_leaves_no_finite_difference(scheme):
     assert np.all(np.abs(warm.residual) <= settings.tolerance)
     assert warm.solver_counts["differenced_jacobians"] == 0
     assert warm.solver_counts["analytic_jacobians"] == 0
+
+
+def test_the_study_source_carries_the_free_patella_coordinates(caplog):
+    """With a free patella the source hands the next solve the patella's coordinates as well
+    as the poses: on an unchanged insert the second epoch starts at the first one's solution
+    (at most one settling step a frame, as with the held patella); from the poses alone the
+    patella would start on its held track's shift and take iterations on every frame."""
+    from cosim.contact import evaluate_patellofemoral
+    from cosim.msk.fdk import patellar_geometry
+    from cosim.msk.knee_cycle import MskSettings
+    from orchestrator.load_sources import MskLoads, MskOptions
+
+    implant = build_implant(element_size=4e-3)
+    button, groove = patellar_geometry()
+    pf = functools.partial(evaluate_patellofemoral, button, groove, settings=ContactSettings())
+    loads = MskLoads(MskOptions(MskSettings(), FdkSettings()), generic_gait(n_frames=3),
+                     ContactSettings(), patellofemoral=pf)
+    _, first = loads(implant)
+    assert first.converged.all() and loads.previous.pose.shape == (3, 11)
+    with caplog.at_level(logging.INFO, logger="cosim.msk.fdk.solver"):
+        _, second = loads(implant)
+    found = re.search(r"3 frames \(warm-started from given poses\), (\d+) iterations, "
+                      r"3 converged", caplog.text)
+    assert found is not None and int(found.group(1)) <= 3

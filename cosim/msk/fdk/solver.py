@@ -429,7 +429,8 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     epoch's solution: its poses, then its ``patella_xi``) frame 0 starts from ``start[0]``
     and frame i from the solution of frame i - 1 plus ``start[i] - start[i - 1]`` instead (the
     secondary motion between the frames as it was, added on the current insert; without the
-    patella's columns ``xi`` follows the frame-to-frame predictor). A frame that fails is
+    patella's columns ``xi`` starts from the last solution's, moved along the held track by the
+    flexion increment, :meth:`FdkKnee.initial`). A frame that fails is
     re-approached from the previous frame as without. ``start_jacobian``: a previous solve's
     :attr:`FdkResult.carried_jacobian`, the first frame's start instead of a differenced
     Jacobian."""
