@@ -41,7 +41,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from cosim.msk.fdk.convergence import newton_step
+from cosim.msk.fdk import convergence
 from cosim.msk.fdk.residual import FdkKnee, Linearisation
 from cosim.msk.fdk.result import Evaluation, FrameSolve
 from cosim.msk.fdk.settings import FdkFrameStatus
@@ -94,15 +94,6 @@ def _fresh(knee: FdkKnee, args, lin: Linearisation, force):
                                lin.passive.pf_contact)
 
 
-def _distance(knee: FdkKnee, r, jac) -> float:
-    """How far the state of the residual ``r`` (within its tolerance) is from converged:
-    the largest Newton step of ``jac`` in units of the pose tolerance, at least the largest
-    residual in units of its tolerance (at most 1: converged,
-    :func:`~cosim.msk.fdk.convergence.settled`)."""
-    step = newton_step(jac, r)
-    return max(float(np.max(np.abs(r) / knee.tol)), float(np.max(np.abs(step) / knee.pose_tol)))
-
-
 def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     """Solve one frame by the joint QP iteration (module docstring) from ``z0``. The QP's
     activations at the state it stepped to are held until the residual with them meets the
@@ -136,8 +127,8 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             fresh = False
         if small and jac is None and last is None:  # none to test the pose with
             jac, fresh = _fresh(knee, args, lin, force), True
-        distance = _distance(knee, r, jac if jac is not None else last) if small \
-            else float(np.max(np.abs(r) / tol))
+        distance = convergence.distance(knee, r, jac if jac is not None else last, rows) \
+            if small else float(np.max(np.abs(r) / tol))
         if distance <= 1.0:
             status = FdkFrameStatus.CONVERGED
             break
