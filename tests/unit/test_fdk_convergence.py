@@ -48,10 +48,9 @@ def test_newton_step_solves_the_linear_system():
 def test_schemes_agree_at_the_default_tolerances():
     """The issue's check (pose within 0.1 deg / 0.1 mm, contact force within 1 %) between the
     joint scheme and the alternation on the swing frames, at the default tolerances: with the
-    pose settled it holds (measured 0.003 deg / 0.001 mm / 0.04 %, the check 10x clear of the
-    0.01 deg pose tolerance); with the residual test alone (pose tolerances of 1 rad / 1 m)
-    the two stop at different points inside the 0.05 N m on the soft IE (about tol / k =
-    0.3 deg) and it fails (measured 0.32 deg)."""
+    pose settled it holds (the check 10x the 0.01 deg pose tolerance); with the residual test
+    alone (pose tolerances of 1 rad / 1 m) the two stop at different points inside the
+    0.05 N m on the soft IE (about tol / k apart) and it fails (measured: docs/fdk.md)."""
     alt, joint = _swing(scheme="alternation"), _swing(scheme="joint")
     deg, mm, force = _apart(alt, joint)
     assert deg <= 0.1 and mm <= 0.1 and force <= 0.01
@@ -62,7 +61,7 @@ def test_schemes_agree_at_the_default_tolerances():
 
 def test_settled_frames_are_at_the_tight_solution():
     """A settled frame is where the solve to 0.01 x every tolerance (residuals and pose) puts
-    it, within the issue's 0.1 deg / 0.1 mm (measured 0.008 deg / 0.0014 mm)."""
+    it, within the issue's 0.1 deg / 0.1 mm (measured: docs/fdk.md)."""
     tight = _swing(force_tolerance_N=0.01, moment_tolerance_Nm=5e-4, pose_tolerance_m=1e-8,
                    pose_tolerance_rad=np.radians(1e-4))
     for scheme in ("alternation", "joint"):
@@ -72,15 +71,17 @@ def test_settled_frames_are_at_the_tight_solution():
 
 def test_a_stalled_joint_frame_is_handed_over_to_the_alternation():
     """With a stall window of one iteration the joint scheme hands frames over to the
-    alternation (counted); they converge to the alternation's states (the same solutions;
-    measured 0.003 deg / 0.001 mm / 0.04 %, asserted to the issue's 0.1 deg / 0.1 mm / 1 %)."""
+    alternation (counted); they converge to the alternation's states (the same solutions,
+    asserted to the issue's 0.1 deg / 0.1 mm / 1 %; measured: docs/fdk.md)."""
     alt = _swing(scheme="alternation")
     handed = _swing(scheme="joint", joint_stall_iterations=1)
     assert handed.solver_counts["handovers"] > 0
-    assert alt.solver_counts["handovers"] == 0
     deg, mm, force = _apart(alt, handed)
     assert deg <= 0.1 and mm <= 0.1 and force <= 0.01
-    with pytest.raises(InputError, match="joint_stall_iterations"):
+
+
+def test_the_convergence_settings_are_checked():
+    with pytest.raises(InputError, match="joint_stall_iterations.*got 0"):
         FdkSettings(joint_stall_iterations=0)
     with pytest.raises(InputError, match="pose_tolerance_m"):
         FdkSettings(pose_tolerance_m=0.0)

@@ -25,8 +25,12 @@ Globalisation: with the QP's activations ``a1`` held every load is conservative 
 until ``U`` falls (``dU = (g + g(z + d)) . d / 2``, ``g = cap r_s(., a1)``, as
 :func:`cosim.msk.fdk.solver._energy_newton`). A step that finds no descent with an inherited or
 updated Jacobian is retried with a differenced one; with a differenced one, or a second time,
-or when the frame's distance from converged has not fallen by 10 % in
-``FdkSettings.joint_stall_iterations`` iterations, the frame is ``STALLED`` and the caller
+or when the frame's distance from converged (the largest residual in units of its tolerance;
+once within it :func:`cosim.msk.fdk.convergence.distance`, which adds the predicted Newton step
+in units of the pose tolerance) has not fallen below 0.9 x the best seen so far in
+``FdkSettings.joint_stall_iterations`` iterations (the best kept across the switch of measure,
+so a pose that settles slowly once the residual meets its tolerance is handed over; docs/fdk.md),
+the frame is ``STALLED`` and the caller
 hands it over to the alternation (:func:`cosim.msk.fdk.solver.solve_frame`). At a converged
 state ``d = 0`` and the secondary rows' multipliers vanish (``W d = J^T nu``), so the
 activations are the plain recruitment's: the joint solve and the alternation have the same

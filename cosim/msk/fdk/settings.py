@@ -90,11 +90,13 @@ class FdkSettings:
         Newton step ``-J^-1 r`` that the frame's current Jacobian predicts from the converged
         residual is at most this on every solved translation / rotation (default 1e-6 m,
         0.01 deg; :func:`cosim.msk.fdk.convergence.settled`). The residual test alone leaves
-        the soft DOFs anywhere inside it: about 10 N m/rad on the swing IE, so 0.05 N m admits
-        0.3 deg, and the two schemes stopped up to 0.47 deg apart on the generic cycle. The
-        translations' 1e-6 m binds on the stiff superior DOF, where it holds the contact force
-        to about 0.2 N (1e-5 m left 0.8 % between the schemes on a 300 N frame; docs/fdk.md).
-    max_iterations : Levenberg-Marquardt iterations per frame, all recruitment passes together.
+        a soft DOF of stiffness ``k`` anywhere in ``|dz| <= tol / k``; the translations' bound
+        binds on the stiff superior DOF, where it holds the contact force (measured: docs/fdk.md).
+    max_iterations : Levenberg-Marquardt iterations of one solve of a frame, all recruitment
+        passes together: the joint scheme's QP iterations, or the alternation's. A joint frame
+        that is handed over gets up to this many in each of the two; the coupled fallback
+        (``coupled_iterations``) and a failed frame's sub-stepped re-approach (each sub-step a
+        solve of its own) come on top.
     max_recruitment_passes : static-optimisation / secondary-pose alternations per frame.
     recruitment_relaxation : from the second pass on, the secondary solve uses
         ``F + w (F_SO - F)`` (0 < w <= 1; default 1, no relaxation: on the generic cycle w = 0.5
@@ -141,9 +143,7 @@ class FdkSettings:
         COMAK-style solve of :mod:`cosim.msk.fdk.joint` (the secondary equilibrium as rows of
         the recruitment QP, one QP per iteration; a frame that stalls is handed over to the
         alternation), or ``ALTERNATION``, recruitment and held-tension Newton in turn; the
-        coupled fallback serves both. On the generic cycle and the five PS trials, held and
-        free patella, both converge every frame and the joint one needs 25-45 % fewer state
-        evaluations (docs/fdk.md).
+        coupled fallback serves both (their convergence and cost measured: docs/fdk.md).
     joint_proximal_weight : the joint QP's cost ``1/2 W |d|^2`` of the secondary step ``d`` in
         units of the step caps, against the activations' ``sum w a^2`` (> 0; default 1e-3).
         At a converged state the step, and with it the term, is zero: the weight changes the
@@ -152,7 +152,9 @@ class FdkSettings:
         alone and needs more fresh Jacobians, a larger one holds the pose back.
     joint_stall_iterations : a joint-scheme frame whose distance from converged (the largest
         residual in units of its tolerance, and, once within it, the predicted Newton step in
-        units of the pose tolerance) has not fallen by 10 % in this many iterations, or
+        units of the pose tolerance, :func:`cosim.msk.fdk.convergence.distance`) has not
+        fallen below 0.9 x the best so far in this many iterations (the best kept across the
+        switch of measure: no fresh window starts where the residual meets its tolerance), or
         whose steps find no energy descent twice, is handed over to the alternation from
         where it stands (the two have the same solutions; ``FdkResult.solver_counts
         ["handovers"]``; default 5).
