@@ -676,11 +676,17 @@ class FdkKnee:
             return None
         jac = rest + self.contact_rows(z, var, rows)
         if self.patella_free:
-            old = self.jacobian_force.get(block)
-            change = (np.zeros(self.lm.n_muscles) if force is None else force) \
-                - (0.0 if old is None else old)
-            jac += self.tension_part(z, q, change)[np.ix_(self.free[rows], var)]
+            jac += self.tension_change_part(block, z, q, var, rows, force)
         return jac
+
+    def tension_change_part(self, block, z, q, var, rows, force) -> NDArray[np.float64]:
+        """The quadriceps' part of ``dr/dz`` (the block's ``rows`` x ``var``) of the change of
+        the held tensions from those the block's stored Jacobian was formed with to ``force``
+        (m,) [N] (None: none recruited; :meth:`tension_part`, free patella)."""
+        old = self.jacobian_force.get(block)
+        change = (np.zeros(self.lm.n_muscles) if force is None else force) \
+            - (0.0 if old is None else old)
+        return self.tension_part(z, q, change)[np.ix_(self.free[rows], var)]
 
     def store_jacobian(self, block, z, jac, var, rows, force) -> None:
         """Keep a block's Jacobian at ``z``, formed with the held tensions ``force``, for the

@@ -336,8 +336,7 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
     else:  # the last differenced one, with the quadriceps' part of the tension change since
         jac = knee.jacobian.get(None)
         if jac is not None and knee.patella_free:
-            jac = jac + knee.tension_part(z, ev.q, _change(knee, force, knee.jacobian_force.get(
-                None)))[np.ix_(knee.free, var)]
+            jac = jac + knee.tension_change_part(None, z, ev.q, var, rows, force)
     if jac is None:
         jac = knee.fresh_jacobian(knee.held(args, force), z, ev.residual, None, ev.pf_contact)
         if knee.secant:
@@ -345,12 +344,6 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
         else:  # with its tensions: the next test adds the quadriceps' part of their change
             knee.jacobian[None], knee.jacobian_force[None] = jac, force
     return settled(knee, ev.residual, jac)
-
-
-def _change(knee: FdkKnee, force, before) -> NDArray[np.float64]:
-    """(m,) change of the held tensions from ``before`` to ``force`` [N] (None: none)."""
-    zero = np.zeros(knee.lm.n_muscles)
-    return (zero if force is None else force) - (zero if before is None else before)
 
 
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
