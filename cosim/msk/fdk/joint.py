@@ -25,8 +25,12 @@ Globalisation: with the QP's activations ``a1`` held every load is conservative 
 until ``U`` falls (``dU = (g + g(z + d)) . d / 2``, ``g = cap r_s(., a1)``, as
 :func:`cosim.msk.fdk.solver._energy_newton`). A step that finds no descent with an inherited or
 updated Jacobian is retried with a differenced one; with a differenced one, or a second time,
-or when the frame's distance from converged has not fallen by 10 % in
-``FdkSettings.joint_stall_iterations`` iterations, the frame is ``STALLED`` and the caller
+or when the frame's distance from converged (the largest residual in units of its tolerance;
+once within it :func:`cosim.msk.fdk.convergence.distance`, which adds the predicted Newton step
+in units of the pose tolerance) has not fallen below 0.9 x the best seen so far in
+``FdkSettings.joint_stall_iterations`` iterations (the best kept across the switch of measure,
+so a pose that settles slowly once the residual meets its tolerance is handed over; docs/fdk.md),
+the frame is ``STALLED`` and the caller
 hands it over to the alternation (:func:`cosim.msk.fdk.solver.solve_frame`). At a converged
 state ``d = 0`` and the secondary rows' multipliers vanish (``W d = J^T nu``), so the
 activations are the plain recruitment's: the joint solve and the alternation have the same
@@ -41,7 +45,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from cosim.msk.fdk.convergence import newton_step
+from cosim.msk.fdk import convergence
 from cosim.msk.fdk.residual import FdkKnee, Linearisation
 from cosim.msk.fdk.result import Evaluation, FrameSolve
 from cosim.msk.fdk.settings import FdkFrameStatus
@@ -94,15 +98,6 @@ def _fresh(knee: FdkKnee, args, lin: Linearisation, force):
                                lin.passive.pf_contact)
 
 
-def _distance(knee: FdkKnee, r, jac) -> float:
-    """How far the state of the residual ``r`` (within its tolerance) is from converged:
-    the largest Newton step of ``jac`` in units of the pose tolerance, at least the largest
-    residual in units of its tolerance (at most 1: converged,
-    :func:`~cosim.msk.fdk.convergence.settled`)."""
-    step = newton_step(jac, r)
-    return max(float(np.max(np.abs(r) / knee.tol)), float(np.max(np.abs(step) / knee.pose_tol)))
-
-
 def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
     """Solve one frame by the joint QP iteration (module docstring) from ``z0``. The QP's
     activations at the state it stepped to are held until the residual with them meets the
@@ -136,8 +131,8 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
             fresh = False
         if small and jac is None and last is None:  # none to test the pose with
             jac, fresh = _fresh(knee, args, lin, force), True
-        distance = _distance(knee, r, jac if jac is not None else last) if small \
-            else float(np.max(np.abs(r) / tol))
+        distance = convergence.distance(knee, r, jac if jac is not None else last, rows) \
+            if small else float(np.max(np.abs(r) / tol))
         if distance <= 1.0:
             status = FdkFrameStatus.CONVERGED
             break

@@ -336,21 +336,14 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
     else:  # the last differenced one, with the quadriceps' part of the tension change since
         jac = knee.jacobian.get(None)
         if jac is not None and knee.patella_free:
-            jac = jac + knee.tension_part(z, ev.q, _change(knee, force, knee.jacobian_force.get(
-                None)))[np.ix_(knee.free, var)]
+            jac = jac + knee.tension_change_part(None, z, ev.q, var, rows, force)
     if jac is None:
         jac = knee.fresh_jacobian(knee.held(args, force), z, ev.residual, None, ev.pf_contact)
         if knee.secant:
             knee.store_jacobian(None, z, jac, var, rows, force)
-        else:
-            knee.jacobian[None] = jac
+        else:  # with its tensions: the next test adds the quadriceps' part of their change
+            knee.jacobian[None], knee.jacobian_force[None] = jac, force
     return settled(knee, ev.residual, jac)
-
-
-def _change(knee: FdkKnee, force, before) -> NDArray[np.float64]:
-    """(m,) change of the held tensions from ``before`` to ``force`` [N] (None: none)."""
-    zero = np.zeros(knee.lm.n_muscles)
-    return (zero if force is None else force) - (zero if before is None else before)
 
 
 def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
@@ -429,7 +422,8 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     epoch's solution: its poses, then its ``patella_xi``) frame 0 starts from ``start[0]``
     and frame i from the solution of frame i - 1 plus ``start[i] - start[i - 1]`` instead (the
     secondary motion between the frames as it was, added on the current insert; without the
-    patella's columns ``xi`` follows the frame-to-frame predictor). A frame that fails is
+    patella's columns ``xi`` starts from the last solution's, moved along the held track by the
+    flexion increment, :meth:`FdkKnee.initial`). A frame that fails is
     re-approached from the previous frame as without. ``start_jacobian``: a previous solve's
     :attr:`FdkResult.carried_jacobian`, the first frame's start instead of a differenced
     Jacobian."""
@@ -451,6 +445,7 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
                         else frames[-1].z[given] + start[i, given] - start[i - 1, given])
         elif i > 1:  # predictor: the last solution + its last increment (linear extrapolation)
             z += _increment(knee, frames[-2].z, frames[-1].z)
+        unsettled = knee.counts["unsettled"]
         fr = solve_frame(knee, q[i], v[i], a[i], grfs[i], z)
         if not fr.converged and i > 0:
             fr = _substepped(knee, q[i], v[i], a[i], grfs[i], frames[-1].z, pose0[i, 0], fr)
@@ -463,6 +458,9 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
         if i == 0:  # what the same frame of the next solve (epoch) starts from
             carried = {b: (np.array(j), knee.jacobian_force.get(b))
                        for b, j in knee.jacobian.items()}
+        if knee.counts["unsettled"] > unsettled:
+            log.info("FDK frame %d (%.0f %%): converged on its residual, its pose unsettled "
+                     "(solver_counts['unsettled'])", i, gait_percent[i])
         if not fr.converged:
             log.warning("FDK frame %d (%.0f %%): %s, residual %s", i, gait_percent[i],
                         fr.status.value, np.array2string(fr.evaluation.residual, precision=3))
