@@ -60,9 +60,10 @@ def test_a_frame_stalled_in_the_dish_is_solved_again_from_its_stall(mesh_pair, m
 def test_trials_rejected_before_their_balance_leave_the_cycle_as_it_was(mesh_pair, monkeypatch):
     """An eliminated-LM trial whose soft residual, balanced to first order, costs over
     ``_HOPELESS`` (10) times the current point's is rejected without its Newton balance. Over
-    21 ISO 14243-1 frames on the mesh pair this saves evaluations and no trial it rejects
-    would have been accepted: every frame converges to the same pose as with every trial
-    balanced (to 1 nm and 1e-7 rad; bit for bit on this machine)."""
+    21 ISO 14243-1 frames on the mesh pair this saves evaluations and, on this cycle, no trial
+    it rejects would have been accepted: every frame converges to the same pose as with every
+    trial balanced (to 1 nm and 1e-7 rad). Elsewhere a rejected trial may have been acceptable
+    and the frame lands elsewhere within the tolerance (test_contact_driver_rig.py)."""
     loading = iso14243_1_loading(mesh_pair, Iso14243_1Options(n_frames=21))
     inner = solver.contact_state
     runs = {}
