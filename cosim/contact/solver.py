@@ -267,6 +267,9 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
     exact where P grows as the square of the depth (a foundation on a curved surface) and
     shorter than a plain Newton step from the shallow side, where P is carried by a few nodes
     (plain Newton there went to the 1 mm cap and back in 8-10 evaluations on CAD inserts).
+    From the deep side the step is longer than plain Newton's: it can cross the root, or lift
+    the femur off where P grows slower than the square of the depth (a linear foundation on a
+    flat patch); the lift-off branch and the bracket below then take over.
     ``f`` is a sum of ramps (every node's pressure grows with its penetration); once both
     sides are known, a step outside the bracket is replaced by the bracket's false position
     (secant), and a step that lifted the femur off goes down by the smallest gap. Once in
