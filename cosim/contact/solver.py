@@ -512,8 +512,9 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     J_ks) the Schur stiffness, A = diag(√(step cap / tolerance)), shifted to eigenvalues of
     at least 1 (Newton where the frame is stable, along the force on a ramp, and always
     ``r·Δx > 0``), within a trust region of at most one step cap per DOF: a step is
-    accepted when the energy (:func:`_potential`) falls or the largest scaled residual halves
-    (near the solution, where the energy's minimum and r = 0 part by the normals' mismatch), and the
+    accepted when the energy (:func:`_potential`) falls, the largest scaled residual halves
+    (near the solution, where the energy's minimum and r = 0 part by the normals' mismatch) or
+    meets the tolerance (even where the energy rose), and the
     region shrinks where the fall is under a quarter of the quadratic model's (an estimate of
     the fall from the work of the force let large steps across a changing contact patch
     cycle). The descent gives up when the region is below ``_MIN_RADIUS`` of a cap (1 µm,
