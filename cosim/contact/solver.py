@@ -266,7 +266,7 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
     and P* = P - f the force that balances the rest: ``y ← y - 2 (P - √(P P*)) / (∂r_y/∂y)``,
     exact where P grows as the square of the depth (a foundation on a curved surface) and
     shorter than a plain Newton step from the shallow side, where P is carried by a few nodes
-    (plain Newton there went to the 1 mm cap and back in 8-10 evaluations on CAD inserts).
+    (plain Newton there overshot to the step cap and came back; docs/contact.md).
     From the deep side the step is longer than plain Newton's: it can cross the root, or lift
     the femur off where P grows slower than the square of the depth (a linear foundation on a
     flat patch); the lift-off branch and the bracket below then take over.
@@ -438,8 +438,8 @@ def _eliminated_lm(implant, q, free, stiff, applied, springs, settings, slip, cl
     Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks``. A trial whose soft residual balanced to
     first order with its own Jacobian, ``r_s - J_sk J_kk⁻¹ r_k``, has a scaled cost over
     ``_HOPELESS`` times the current point's is rejected without the balance (the balance would
-    have to beat its linearisation by √10 in the residual; rejected trials took 3-7
-    evaluations, now one). Returns the LM result; its ``value`` is
+    have to beat its linearisation by √10 in the residual; a rejected trial costs one
+    evaluation instead of its balance's several). Returns the LM result; its ``value`` is
     ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
     ks = np.flatnonzero(stiff[free])
     ss = np.flatnonzero(~stiff[free])
@@ -503,8 +503,8 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     """Newton on the potential energy, for a frame the eliminated LM leaves in a flat valley.
 
     On a worn insert the femur can rest in a wear groove whose floor is a ramp: along it the
-    force stays (a light-load JW frame: -4 N AP over 0.6 mm) until the groove's end, so
-    ``|r|²`` has a false minimum on the ramp where the LM stops. The residual is the
+    force stays nearly constant (a light-load JW frame; docs/implants.md) until the groove's
+    end, so ``|r|²`` has a false minimum on the ramp where the LM stops. The residual is the
     generalised force, minus the gradient of the potential energy E (contact, springs, loads),
     and E has no such minimum. Here superior, adduction and medial-lateral translation are
     balanced for every trial (:func:`_balance_stiff`) and the others ``x`` step by
@@ -517,10 +517,10 @@ def _energy_descent(implant, q, free, applied, springs, settings, slip, clusters
     meets the tolerance (even where the energy rose), and the
     region shrinks where the fall is under a quarter of the quadratic model's (an estimate of
     the fall from the work of the force let large steps across a changing contact patch
-    cycle). The descent gives up when the region is below ``_MIN_RADIUS`` of a cap (1 µm,
-    0.002°: less than a third of the 3 µm over which a 0.5 N AP tolerance spans at the
-    1.7e5 N/m of a light-load JW frame; on a rough floor every smaller trial was rejected,
-    20 halvings at 2-5 evaluations each). Returns a :class:`LeastSquaresResult` whose
+    cycle). The descent gives up when the region is below ``_MIN_RADIUS`` of a cap: a step
+    well below the span of the force tolerance at a light-load frame's AP stiffness (on a
+    rough floor every smaller trial was rejected, each halving costing several evaluations;
+    docs/contact.md). Returns a :class:`LeastSquaresResult` whose
     ``value`` is ``(pose, contact, Jacobian on the free DOFs, balanced, residual on them)``."""
     stiff = free & (_STIFF | _LATERAL_MASK)
     ks, ss = np.flatnonzero(stiff[free]), np.flatnonzero(~stiff[free])
@@ -634,16 +634,15 @@ def _solve_frames(implant, loading, settings, slips, n_substeps: int = 4, progre
     loading's frame) where given, and from the former where that fails; a failed frame's pose
     is no warm start. After two consecutive converged frames in contact, a free superior DOF
     also goes on by its own solved change over the last frame: flexion about a fitted axis
-    that is not the condyles' centre of curvature raises or lowers the femur by up to 0.1 mm
-    a frame (DM), which the seat had to find again every stance frame. A frame that stalls in
-    contact inside the dish is solved once more from its stalled pose (a fresh Jacobian and
-    damping: DM's frame 93 then converged in 13 evaluations, where the path following took
-    910). A frame that still fails is re-approached in ``n_substeps`` load / motion increments
-    from the last converged frame (path following; before any, from a tenth of its load), then
-    restarted from the loading's own initial guess; the best of the
-    tries is kept. A pose whose superior or adduction DOF has left the insert's dish
-    (:func:`_dish_bounds`, measured from the loading's pose) is never accepted: it counts as
-    not converged, and a try inside the dish is preferred."""
+    that is not the condyles' centre of curvature raises or lowers the femur every frame (DM),
+    which the seat had to find again every stance frame. A frame that stalls in contact inside
+    the dish is solved once more from its stalled pose (a fresh Jacobian and damping: far
+    cheaper than the path following; docs/contact.md). A frame that still fails is
+    re-approached in ``n_substeps`` load / motion increments from the last converged frame
+    (path following; before any, from a tenth of its load), then restarted from the loading's
+    own initial guess; the best of the tries is kept. A pose whose superior or adduction DOF
+    has left the insert's dish (:func:`_dish_bounds`, measured from the loading's pose) is
+    never accepted: it counts as not converged, and a try inside the dish is preferred."""
     springs = Springs.of(loading)
     clusters = node_clusters(implant.insert.node_positions, _CLUSTER_SIZE)
     free = ~loading.prescribed

@@ -103,8 +103,8 @@ def test_moving_components_and_loads_together_changes_nothing(implant, settings)
     axis and a shift): the tray frame sees everything moved, yet the contact pressures, forces
     and the component pose in the insert frame are the same. Both are solved to 1 % of the
     default tolerances, so that the two solves of one equilibrium agree far inside the
-    comparison below (at the default 0.5 N a 168 N swing frame may land 10 µm away, which moves
-    its peak pressure by 4 %)."""
+    comparison below (at the default 0.5 N a swing frame may land apart within the tolerance,
+    which moves its peak pressure by more than the comparison allows; docs/implants.md)."""
     soft = dataclasses.replace(SOFT_TISSUE_SEED003, ap_stiffness_N_per_m=0.0)  # IE spring only
     base = _loading(implant, soft_tissue=soft)
     g = pose_matrix([0.0, 0.0, np.radians(4.0), 0.003, -0.002, 0.004])

@@ -49,9 +49,8 @@ def test_the_seat_reaches_the_analytic_depth_in_a_few_evaluations(sphere, monkey
     """The superior seat alone (``_seat``), from 1 mm above the slab and from 0.5 mm inside
     it: the axial balance within the force tolerance at the analytic depth
     δ = √(F h / (π K R)) (1 %), in at most 6 and 3 contact evaluations. F grows as δ², so
-    Newton on √F is exact up to the node discretisation: 5 and 2 evaluations (Newton on F
-    took 9 and 5; the bracket search before it 61 from above, where lowering by the smallest
-    gap left the sphere touching without contact)."""
+    Newton on √F is exact up to the node discretisation (Newton on F, and the bracket search
+    before it, took more: docs/contact.md)."""
     from cosim.contact import solver
 
     s = ContactSettings()

@@ -131,7 +131,7 @@ def test_the_superior_dof_goes_on_by_its_last_change(implant, monkeypatch):
     contact, a frame's first solve starts its superior DOF at the last solution plus the last
     change, ``y_i = 2 y_(i-1) - y_(i-2)``; every frame converges, and that start is nearer the
     frame's solution than the last frame's y in at least 80 % of the frames that moved by
-    more than 20 µm (88 of 96), at less than half the summed distance (4.1 against 19.3 mm)."""
+    more than 20 µm, at less than half the summed distance (measured: docs/contact.md)."""
     from cosim.contact import solver
 
     loading = iso14243_1_loading(implant, Iso14243_1Options(n_frames=101))
