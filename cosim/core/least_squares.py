@@ -59,9 +59,10 @@ class LevenbergMarquardt:
         (the femur slides until something resists) and accept steps that do not raise the cost.
     rejected_step_fraction : after a rejected trial, ``lam`` is raised (by
         ``damping_increase`` at a time, without evaluations) until the next step's largest
-        ``|dx_j| / c_j`` is at most this fraction of the rejected step's; None (default): one
-        raise. Where a small ``lam`` barely shortens the Gauss-Newton step, or the cap clips it,
-        a single raise repeats nearly the rejected step.
+        ``|dx_j| / c_j`` is at most this fraction of the rejected step's (the damped step's,
+        so pushed DOFs excepted: ``push_unresisted`` still steps them by a whole cap); None
+        (default): one raise. Where a small ``lam`` barely shortens the Gauss-Newton step, or
+        the cap clips it, a single raise repeats nearly the rejected step.
     """
 
     max_iterations: int = 100
