@@ -170,8 +170,8 @@ class _NearSet:
     ``b = |Δt| + Σ|Δθ| (r + |Δt|)`` and the distance is 1-Lipschitz, so only the members with
     ``d_i < b_i + slack`` can touch (``slack`` covers the distance grid's interpolation error);
     they are returned. The reference is renewed when a far cluster could be within ``slack``
-    (``L_c - b_c``). ``gap_bound`` is a lower bound of the distance of every node the last call
-    did not return.
+    (``L_c - b_c``), or by a caller (``renew``) that needs a tight ``gap_bound``, a lower bound
+    of the distance of every node the last call did not return (loose far from the reference).
     """
 
     def __init__(self, implant, clusters, margin: float = 1.5e-3, slack: float = 2e-5):
@@ -194,11 +194,11 @@ class _NearSet:
         self.r = np.linalg.norm(p, axis=1)
         self.d = np.asarray(self.implant.femoral.signed_distance(p @ rot)[0], dtype=float)
 
-    def renewed(self, q: ArrayLike) -> "_NearSet":
-        """Itself with the reference renewed at ``q`` (so ``gap_bound`` is that of ``q``)."""
+    def renew(self, q: ArrayLike) -> float:
+        """Renew the reference at ``q``; returns ``gap_bound`` there [m]."""
         self._renew(np.asarray(q, dtype=float))
         self(q)
-        return self
+        return self.gap_bound
 
     def _moved(self, q: Array) -> tuple[float, float]:
         return (float(np.linalg.norm(q[3:] - self.ref[3:])),
@@ -293,7 +293,7 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
             every = np.arange(implant.insert.n_nodes)  # well above the insert)
             return contact_state(implant, trial, settings, slip=slip, nodes=every)[0].min_gap_m
         if clusters.gap_bound < gap:  # the culled nodes' bound, loose far from the reference
-            gap = min(gap, clusters.renewed(trial).gap_bound)
+            gap = min(gap, clusters.renew(trial))
         return gap
 
     state = start
