@@ -7,6 +7,7 @@ from cosim.contact import ContactSettings, FrameStatus, Springs, solve_pose
 from cosim.contact.evaluate import contact_state
 from cosim.contact.solver import spring_force
 from cosim.contact.verification import TwoSpheres, sphere_force_linear
+from cosim.core.frames import pose_matrix
 from cosim.implant import Implant, Sphere, flat_slab
 
 H = 0.008
@@ -279,3 +280,68 @@ def test_potential_energy_is_minus_the_work_of_the_superior_force(sphere, law):
     far = np.array([0, 0, 0, 3e-3, 0.1, 0])  # out of contact, 2 mm past the AP dead zone
     gap = _potential(sphere, far, evaluate_contact(sphere, far, s), np.ones(6), k, s)
     assert gap == pytest.approx(0.5 * 1e4 * 2e-3 ** 2 - 0.103, rel=1e-12)
+
+
+def _distances(implant, q):
+    """Every insert node's signed distance to the femur at pose q [m] (brute force)."""
+    m = pose_matrix(q)
+    p = implant.insert.node_positions - m[:3, 3]
+    return np.asarray(implant.femoral.signed_distance(p @ m[:3, :3])[0], dtype=float)
+
+
+def test_a_renewed_near_set_bounds_the_culled_nodes_tightly(sphere):
+    """``_NearSet.renew(q)``: the bound of the nodes it culls at q is a true lower bound of their
+    distances (brute force over every node): with no motion bound left, the distance of the
+    nearest culled node; the bound the reference 0.22 mm and 0.01 rad away gave at the same
+    pose (less the motion bound ``b`` of at least 0.22 mm) is under half of it."""
+    from cosim.contact import solver
+
+    near = solver._NearSet(sphere, solver.node_clusters(sphere.insert.node_positions, 2e-3))
+    q_ref = np.array([0, 0, 0, 0, H + 2e-4, 0.0])
+    q = np.array([0.01, 0, 0, 2e-4, H + 1e-4, 0.0])
+    near(q_ref)
+    kept = near(q)
+    assert np.array_equal(near.ref, q_ref)  # the same reference: the loose bound
+    loose = near.gap_bound
+    d = _distances(sphere, q)
+    culled = np.ones(sphere.insert.n_nodes, dtype=bool)
+    culled[kept] = False
+    assert loose <= d[culled].min()
+    bound = near.renew(q)
+    assert bound == near.gap_bound and np.array_equal(near.ref, q)
+    culled = np.ones(sphere.insert.n_nodes, dtype=bool)
+    culled[near(q)] = False
+    assert bound == pytest.approx(d[culled].min(), abs=1e-12)
+    assert loose < 0.5 * bound
+
+
+def test_a_deep_seat_on_a_linear_foundation_lifts_off_and_converges(monkeypatch):
+    """A 100 m sphere on a 30 mm slab (2.8 µm sag: nearly flat, so the contact force grows
+    linearly with depth, P ≈ K A δ / h) started 0.6 mm deep under 20 kN (83 µm at rest): the
+    seat's Newton step on √P overshoots past the surface (``2 √(δ0 δ*) - δ0 < 0`` for
+    ``δ0 > 4 δ*``), the femur lifts off and, lowered by the smallest gap, touches at the next
+    evaluation (a false position between the deep and the lifted pose lifts off again), and
+    the balance is met at the linear foundation's depth (5 %) within 12 evaluations."""
+    from cosim.contact import solver
+
+    radius = 100.0
+    flat = Implant(Sphere((0, radius, 0), radius), flat_slab(0.03, 0.03, H, 5e-4))
+    s = ContactSettings()
+    q = np.array([0, 0, 0, 0, H - 6e-4, 0.0])
+    free, applied = ~PRESCRIBED, np.array([0, 0, 0, 0, -2e4, 0])
+    near = solver._NearSet(flat, solver.node_clusters(flat.insert.node_positions, 2e-3))
+    start = solver._residual(flat, q, free, applied, Springs.none(), s, None, near)
+    touching = []
+
+    def counted(*args, **kwargs):
+        res = contact_state(*args, **kwargs)
+        touching.append(res[0].in_contact)
+        return res
+
+    monkeypatch.setattr(solver, "contact_state", counted)
+    y, (_, r, _) = solver._seat(flat, q, free, applied, Springs.none(), s, None, start, near)
+    assert touching[:2] == [False, True]  # lifted off, then lowered by the gap: touching
+    assert abs(r[0]) <= s.force_tolerance_N
+    area = float(flat.insert.node_areas[flat.insert.node_positions[:, 1] > H - 1e-9].sum())
+    assert H - y == pytest.approx(2e4 * H / (s.aggregate_modulus_Pa * area), rel=0.05)
+    assert len(touching) <= 12
