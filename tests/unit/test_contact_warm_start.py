@@ -157,3 +157,41 @@ def test_the_superior_dof_goes_on_by_its_last_change(implant, monkeypatch):
     assert moved.sum() >= 50
     assert (trend < last)[moved].mean() >= 0.8
     assert trend.sum() < 0.5 * last.sum()
+
+
+def test_no_superior_trend_from_a_failed_frame(implant, monkeypatch):
+    """The superior trend needs the last two frames converged in contact: with frame K of a
+    21-frame cycle (femoral frame 10 mm posterior of the flexion axis) reported NOT_CONVERGED,
+    frame K+1 starts from frame K-1 moved by the loading alone and frame K+2 from frame K+1
+    likewise (no change over a failed frame is extrapolated); frame K+3 carries the trend of
+    K+1 -> K+2 again."""
+    from cosim.contact import solver
+
+    loading = iso14243_1_loading(implant, Iso14243_1Options(n_frames=21))
+    placed = dataclasses.replace(loading, carriage_M_femoral=pose_matrix(
+        [0.0, 0.0, 0.0, -0.01, 0.0, 0.0]))
+    rig = solver._rig_implant(implant, placed)
+    inner, done, starts, failed = solver.solve_pose, [0], {}, 8
+
+    def recorded(implant_, q0, *args):
+        starts.setdefault(done[0], np.array(q0))
+        sol = inner(implant_, q0, *args)
+        if done[0] == failed:
+            sol = dataclasses.replace(sol, converged=False,
+                                      status=solver.FrameStatus.NOT_CONVERGED)
+        return sol
+
+    monkeypatch.setattr(solver, "solve_pose", recorded)
+    sols = _solve_frames(rig, placed, ContactSettings(), None,
+                         progress=lambda n: done.__setitem__(0, done[0] + n))
+    assert not sols[failed].converged
+    assert all(sols[i].status is solver.FrameStatus.CONVERGED
+               for i in (failed - 2, failed - 1, failed + 1, failed + 2))
+    sup = POSE_DOFS.index("superior")
+    y, p = np.array([s.pose[sup] for s in sols]), placed.pose[:, sup]
+    k = failed
+    assert starts[k + 1][sup] == pytest.approx(y[k - 1] + p[k + 1] - p[k - 1], abs=1e-12)
+    assert starts[k + 2][sup] == pytest.approx(y[k + 1] + p[k + 2] - p[k + 1], abs=1e-12)
+    trend = y[k + 2] - y[k + 1] - (p[k + 2] - p[k + 1])
+    assert abs(trend) > 1e-6  # the next start's trend is measurable
+    assert starts[k + 3][sup] == pytest.approx(y[k + 2] + trend + p[k + 3] - p[k + 2], abs=1e-12)
