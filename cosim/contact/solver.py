@@ -266,7 +266,7 @@ def _seat(implant, q, free, applied, springs, settings, slip, start, clusters=No
     and P* = P - f the force that balances the rest: ``y ← y - 2 (P - √(P P*)) / (∂r_y/∂y)``,
     exact where P grows as the square of the depth (a foundation on a curved surface) and
     shorter than a plain Newton step from the shallow side, where P is carried by a few nodes
-    (plain Newton there overshot to the step cap and came back; docs/contact.md).
+    (plain Newton there overshot to the step cap and came back; docs/implants.md).
     From the deep side the step is longer than plain Newton's: it can cross the root, or lift
     the femur off where P grows slower than the square of the depth (a linear foundation on a
     flat patch); the lift-off branch and the bracket below then take over.
