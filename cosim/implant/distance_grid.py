@@ -26,8 +26,8 @@ far field, classification) for cells not seen before. After a general query, a s
 whose box the bounds provably cannot put beyond the band (checked against every coarse cell
 the box touches, at the distances of its corners from the cell's box) skips the far-field test,
 and an unclassified cell all of whose points were beyond the band gets the bounds alone (a
-guess, checked per point; a wrong one falls back to the general path). The values are those
-of the general path, bit for bit.
+guess, checked per point; a wrong one falls back to the general path). The distances are
+those of the general path, bit for bit.
 
 Interpolation
 -------------
@@ -65,7 +65,7 @@ Potential pitfalls: facet edges are small kinks; across one the interpolation er
 θ h / 8 (θ the dihedral angle): a few micrometres for the JW femur at h = 0.5 mm, more for coarse
 meshes (choose h near their edge length, or lower ``max_normal_kink``). Beyond the band the
 value is a bound, not the distance. The first queries in a new region pay for the exact
-evaluation of its blocks (a few ms per block of 64 nodes). The coefficients take 512 bytes
+evaluation of its blocks (measured in docs/implants.md). The coefficients take 512 bytes
 per classified smooth cell (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a
 kink cell in the band about 30 kB (its sub-nodes' block, 8 bytes per stored face) plus 512
 bytes per smooth sub-cell. Across a sub-cell's stencil a kink of angle θ costs about

@@ -7,7 +7,9 @@ from cosim.core.frames import pose_matrix, transform_points
 from cosim.implant import DESIGNS, build_implant, load_implant
 from cosim.implant.distance_grid import (
     _FAR,
+    _KINK_BAND,
     _SMOOTH,
+    _SMOOTH_BAND,
     _SMOOTH_NEAR,
     SUB,
     DistanceGrid,
@@ -156,10 +158,11 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     in_grid = np.all((cell >= 1) & (cell <= grid.shape - 3), axis=1)
     cells = np.where(in_grid, cell @ grid._strides, 0)
     state = grid._cell_state.ravel()[cells]
-    assert (state == 4).sum() >= 5 and (state == 3).sum() >= 100  # both short paths are used
+    # both short paths are used
+    assert (state == _KINK_BAND).sum() >= 5 and (state == _SMOOTH_BAND).sum() >= 100
     d_general, n_general = grid._general(p, g, cell, in_grid, cells)
     assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
-    kink = state == 4
+    kink = state == _KINK_BAND
     every = _all_faces(femur, kink.sum())
     assert np.abs(d[kink] - femur.signed_distance(p[kink], every)[0]).max() < TOL
 
@@ -231,7 +234,7 @@ def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distanc
     g = (p - grid.origin) / grid.spacing
     cell = np.floor(g).astype(np.int64)
     flat = cell @ grid._strides
-    kink = grid._cell_state.ravel()[flat] == 4
+    kink = grid._cell_state.ravel()[flat] == _KINK_BAND
     assert kink.sum() >= 30 and (d[kink] < -0.5e-3).any() and (d[kink] > 0.5e-3).any()
     d_all, n_all = patch.signed_distance(p[kink], _all_faces(patch, kink.sum()))
     assert np.abs(d[kink] - d_all).max() < TOL
@@ -308,4 +311,5 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
     d, n = grid.signed_distance(p)
     assert np.array_equal(d, d_ref) and np.array_equal(n, n_ref)
     assert not (grid._cell_state.ravel()[flat] == _FAR).any()
+
 
