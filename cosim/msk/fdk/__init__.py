@@ -47,9 +47,9 @@ scheme around the existing static optimisation.
 2. with the muscle tensions held, Newton on ``r(s) = 0`` globalised by the potential energy
    (``r = dU/ds``: every load is conservative at held tensions), whose Jacobian is the
    contact's analytic stiffness plus a Broyden secant of the rest, carried from pass to pass
-   and frame to frame and differenced only when a step finds no energy descent; then, if it
-   has not converged, Levenberg-Marquardt (:mod:`cosim.core.least_squares`, the helper the
-   contact pose solver uses too) from there;
+   and frame to frame and formed afresh (analytically where covered) only when a step finds
+   no energy descent; then, if it has not converged, Levenberg-Marquardt
+   (:mod:`cosim.core.least_squares`, the helper the contact pose solver uses too) from there;
 3. repeat 1-2 until ``r`` evaluated with the *new* recruitment at the new pose meets the
    tolerance (default 1 N and 0.05 N m per DOF). Then both the secondary DOFs and the
    actuated primary DOFs are in equilibrium at the reported pose;

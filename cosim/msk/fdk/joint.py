@@ -24,7 +24,7 @@ Globalisation: with the QP's activations ``a1`` held every load is conservative 
 ``r_s(z, a1) + J_z cap d = 0``, Newton's step for it, capped at one cap per unknown and halved
 until ``U`` falls (``dU = (g + g(z + d)) . d / 2``, ``g = cap r_s(., a1)``, as
 :func:`cosim.msk.fdk.solver._energy_newton`). A step that finds no descent with an inherited or
-updated Jacobian is retried with a differenced one; with a differenced one, or a second time,
+updated Jacobian is retried with a fresh one; with a fresh one, or a second time,
 or when the frame's distance from converged (the largest residual in units of its tolerance;
 once within it :func:`cosim.msk.fdk.convergence.distance`, which adds the predicted Newton step
 in units of the pose tolerance) has not fallen below 0.9 x the best seen so far in
@@ -171,11 +171,11 @@ def solve_frame_joint(knee: FdkKnee, q_frame, v, a, grf, z0) -> FrameSolve:
                     break
                 alpha *= 0.5
         if accepted is None:
-            if fresh or retried:  # no energy descent along a differenced Newton step, or a
+            if fresh or retried:  # no energy descent along a fresh Jacobian's step, or a
                 status = FdkFrameStatus.STALLED  # second time: stalled
                 break
             jac, retried = None, True
-            if knee.secant:  # not the inherited one again: difference it
+            if knee.secant:  # not the inherited one again: form it afresh
                 knee.jacobian.pop(None, None)
             continue
         if knee.secant:  # at the held tensions of the step, kept for the next iteration

@@ -137,7 +137,7 @@ def _energy_newton(knee: FdkKnee, fn, z, budget, block=None, reuse=True, ev=None
     quasi = knee.secant  # after an evaluation: it tells whether the button gives its stiffness
     fresh = False
     jac = knee.inherited_jacobian(block, z, ev.q, var, rows, force) if reuse and quasi else None
-    last = None if quasi else knee.jacobian.get(block)  # differenced at the last iterate
+    last = None if quasi else knee.jacobian.get(block)  # formed afresh at the last iterate
     its, done = 0, False
     while True:
         r = ev.residual[rows]
@@ -327,13 +327,14 @@ def _frame_settled(knee: FdkKnee, args, z, ev: Evaluation, force) -> bool:
     """The frame's convergence test (:func:`cosim.msk.fdk.convergence.settled`) at the state
     ``z`` evaluated as ``ev`` with the tensions ``force`` (m,) [N] (None: none recruited), with
     the Jacobian the solve holds there (inherited, :meth:`FdkKnee.inherited_jacobian`), or,
-    where it holds none yet, a differenced one, stored for the solve that follows."""
+    where it holds none yet, a fresh one (:meth:`FdkKnee.fresh_jacobian`), stored for the solve
+    that follows."""
     if not np.all(np.abs(ev.residual) <= knee.tol):
         return False
     var, rows = knee.block(None)
     if knee.secant:
         jac = knee.inherited_jacobian(None, z, ev.q, var, rows, force)
-    else:  # the last differenced one, with the quadriceps' part of the tension change since
+    else:  # the last fresh one, with the quadriceps' part of the tension change since
         jac = knee.jacobian.get(None)
         if jac is not None and knee.patella_free:
             jac = jac + knee.tension_change_part(None, z, ev.q, var, rows, force)
@@ -356,7 +357,7 @@ def _coupled(knee: FdkKnee, args, z, ev: Evaluation, sol, status):
     saved = dict(knee.jacobian), dict(knee.jacobian_force)
     budget = knee.settings.coupled_iterations
     new_z, new_ev, k = _newton(knee, fn, z, budget, reuse=False, quasi_newton=False)
-    jac = knee.jacobian[None]  # the LM's last, differenced with the recruitment inside
+    jac = knee.jacobian[None]  # the LM's last, formed afresh with the recruitment inside
     knee.jacobian, knee.jacobian_force = saved
     # the pose settled too: Newton steps with that Jacobian (each one evaluation)
     while (k < budget and np.all(np.abs(new_ev.residual) <= knee.tol)
@@ -425,8 +426,7 @@ def _solve_frames(knee: FdkKnee, q, v, a, grfs, pose0, time_s, gait_percent,
     patella's columns ``xi`` starts from the last solution's, moved along the held track by the
     flexion increment, :meth:`FdkKnee.initial`). A frame that fails is
     re-approached from the previous frame as without. ``start_jacobian``: a previous solve's
-    :attr:`FdkResult.carried_jacobian`, the first frame's start instead of a differenced
-    Jacobian."""
+    :attr:`FdkResult.carried_jacobian`, the first frame's start instead of a fresh Jacobian."""
     n = len(q)
     t_start, cpu_start = time.perf_counter(), time.process_time()
     z = np.array(pose0[0], dtype=float)
@@ -580,7 +580,7 @@ def fdk_trial(trial: GaitTrial, implant, contact: TibiofemoralContact,
         patellar coordinates (``FdkResult.patella_xi``), which then start the same way.
     start_jacobian : :attr:`FdkResult.carried_jacobian` of a previous solve of the same
         frames (e.g. the previous epoch's): the first frame starts from it instead of a
-        differenced Jacobian (its contact part is the current insert's, added at the state).
+        fresh one (its contact part is the current insert's, added at the state).
     """
     if trial.side is not implant.side:
         raise InputError(f"the trial's instrumented leg is {trial.side.value} but the implant "
