@@ -19,8 +19,8 @@ __all__ = ["MeshFemur"]
 class MeshFemur:
     """Rigid femoral surface from a triangle mesh, femoral frame [m]; a ``FemoralSurface``.
 
-    The signed distance is exact point-triangle distance over candidate faces found with a k-d
-    tree (:class:`cosim.implant.proximity.MeshProximity`), signed with angle-weighted
+    The signed distance is the exact point-triangle distance to the closest face of an AABB tree
+    (:class:`cosim.implant.proximity.MeshProximity`), signed with angle-weighted
     pseudo-normals: positive on the side the face normals point to (outside the component);
     with ``grid_spacing`` it is the C1 cubic interpolation of those exact values on a lazily
     filled grid (:class:`cosim.implant.distance_grid.DistanceGrid`: faster, timings in
@@ -31,14 +31,12 @@ class MeshFemur:
     vertices : (n, 3) merged vertices [m].
     faces : (m, 3) outward counter-clockwise triangles.
     name : label (usually the file name).
-    k : candidate samples per query (accuracy / speed trade-off).
     grid_spacing : node spacing of the distance grid [m], or None for the exact distance.
     """
 
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
     name: str = "femoral component"
-    k: int = 6
     grid_spacing: float | None = None
 
     def __post_init__(self):
@@ -47,8 +45,8 @@ class MeshFemur:
 
     @cached_property
     def proximity(self) -> MeshProximity:
-        """The spatial index (built on first use, about 0.5 s for 80k triangles)."""
-        return MeshProximity(self.vertices, self.faces, self.k)
+        """The spatial index (its AABB tree is built on first use)."""
+        return MeshProximity(self.vertices, self.faces)
 
     @cached_property
     def grid(self) -> DistanceGrid | None:
@@ -75,5 +73,5 @@ class MeshFemur:
 
     def mirrored(self) -> "MeshFemur":
         """Reflected in z = 0 (right <-> left), faces reversed to keep outward normals."""
-        return MeshFemur(mirror_z(self.vertices), self.faces[:, ::-1], self.name, self.k,
+        return MeshFemur(mirror_z(self.vertices), self.faces[:, ::-1], self.name,
                          self.grid_spacing)

@@ -2,29 +2,27 @@
 
 Algorithm
 ---------
-Candidates: every face carries sample points (its centroid, and a barycentric grid on faces
-longer than the median edge); for each query point the faces of the ``k`` nearest samples
-(scipy cKDTree) are the candidates. The exact closest point on every candidate triangle is the
-region test of Ericson (2005, *Real-Time Collision Detection*, sec. 5.1.5), evaluated for all
-(point, candidate) pairs at once; the nearest candidate wins.
+Closest face: libigl's axis-aligned bounding-box tree (``igl.AABB``, built once per mesh)
+returns the exact closest face of every query point (Jacobson et al., libigl,
+https://libigl.github.io). The closest point on that face and which of its features (interior,
+edge, vertex) holds it come from the region test of Ericson (2005, *Real-Time Collision
+Detection*, sec. 5.1.5), evaluated for all (point, candidate) pairs at once.
 
-Sign: the closest point lies on a face, an edge or a vertex of the mesh; the sign of
-``(p - c) · N`` with N the angle-weighted pseudo-normal of that feature (Baerentzen & Aanaes
-2005, IEEE TVCG 11:243) is positive outside a closed, outward-oriented mesh, and it is the right
-local sign near an open surface patch.
+Sign: the sign of ``(p - c) · N`` with N the angle-weighted pseudo-normal of the closest
+feature (Baerentzen & Aanaes 2005, IEEE TVCG 11:243) is positive outside a closed,
+outward-oriented mesh, and it is the right local sign near an open surface patch.
 
-Potential pitfalls: the candidate set contains the closest face when one of its samples is among
-the k nearest — reliable near the surface (distances up to a few edge lengths), where contact is
-evaluated; far from the surface a near-closest face may be returned (error below the sample
-spacing). Raise ``k`` for very irregular meshes. :func:`closest_points_naive` (all
-faces) is the reference the fast path is tested against. Where the faces that can be closest
-are known (:meth:`MeshProximity.faces_within` of a ball holding the point's closest point),
-passing them as the candidates gives the exact closest point with no tree query.
+Potential pitfalls: the distance is that of the mesh, facets and all: across a facet edge the
+normal turns by the dihedral angle, and inside a mesh the closest face jumps across the medial
+surface. :func:`closest_points_naive` (all faces) is the reference the tree is tested against.
+Where the faces that can be closest are known (:meth:`MeshProximity.faces_within` of a ball
+holding the point's closest point), passing them as the candidates skips the tree.
 """
 
 from dataclasses import dataclass
 from functools import cached_property
 
+import igl
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
@@ -36,7 +34,6 @@ __all__ = ["MeshProximity", "closest_on_triangles", "closest_points_naive", "mer
 
 # region codes of closest_on_triangles
 _FACE, _VA, _VB, _VC, _EAB, _EBC, _ECA = range(7)
-_MAX_SPLIT = 6
 
 
 def closest_on_triangles(p: NDArray, a: NDArray, b: NDArray, c: NDArray
@@ -114,12 +111,10 @@ class MeshProximity:
     ----------
     vertices : (n, 3) [m] (merged: faces share vertices).
     faces : (m, 3) vertex indices, outward counter-clockwise.
-    k : number of nearest face samples examined per query point.
     """
 
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
-    k: int = 8
 
     def __post_init__(self):
         object.__setattr__(self, "vertices", readonly(self.vertices, np.float64))
@@ -136,26 +131,11 @@ class MeshProximity:
         return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
 
     @cached_property
-    def _sample_index(self) -> tuple[cKDTree, NDArray[np.int64]]:
-        """Tree over sample points spread on each face (spacing about the median edge length,
-        at most ``_MAX_SPLIT``^2 per face) and the face of each sample."""
-        p = self.vertices[self.faces]
-        edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
-        spacing = max(float(np.median(edges)), 1e-12)
-        n_split = np.clip(np.ceil(edges.max(axis=1) / spacing), 1, _MAX_SPLIT).astype(int)
-        points, owner = [], []
-        for n in np.unique(n_split):
-            sel = np.flatnonzero(n_split == n)
-            i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-            keep = i + j <= n - 1
-            wb = (i[keep] + 1 / 3) / n
-            wc = (j[keep] + 1 / 3) / n
-            tri = p[sel]
-            pts = (tri[:, None, 0] + wb[None, :, None] * (tri[:, None, 1] - tri[:, None, 0])
-                   + wc[None, :, None] * (tri[:, None, 2] - tri[:, None, 0]))
-            points.append(pts.reshape(-1, 3))
-            owner.append(np.repeat(sel, len(wb)))
-        return cKDTree(np.concatenate(points)), np.concatenate(owner)
+    def _tree(self) -> igl.AABB:
+        """libigl's bounding-box tree over the faces (built on first use)."""
+        tree = igl.AABB()
+        tree.init(self.vertices, self.faces)
+        return tree
 
     @cached_property
     def _vertex_normals(self) -> NDArray:
@@ -177,12 +157,11 @@ class MeshProximity:
         acc /= np.maximum(np.linalg.norm(acc, axis=1), 1e-300)[:, None]
         return acc[edge_of_face]
 
-    def candidates(self, points: NDArray) -> NDArray[np.int64]:
-        """(n, k) candidate face indices per point: the faces of the k nearest face samples."""
-        tree, owner = self._sample_index
-        k = min(self.k, tree.n)
-        _, near = tree.query(points, k=k)
-        return owner[np.reshape(near, (len(points), -1))]
+    def closest_faces(self, points: ArrayLike) -> NDArray[np.int64]:
+        """(n,) the closest face of each of the (n, 3) points [m] (exact: the AABB tree)."""
+        p = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+        _, face, _ = self._tree.squared_distance(self.vertices, self.faces, p)
+        return face
 
     @cached_property
     def _face_spheres(self) -> tuple[cKDTree, float]:
@@ -228,9 +207,9 @@ class MeshProximity:
         Parameters
         ----------
         points : (n, 3) [m].
-        candidates : (n, c) faces examined per point (a face may repeat); default
-            :meth:`candidates`. Exact when they include every face that can be closest
-            (e.g. from :meth:`faces_within`).
+        candidates : (n, c) faces examined per point (a face may repeat); default the
+            closest face of :meth:`closest_faces`. Exact when they include every face that can
+            be closest (e.g. from :meth:`faces_within`).
 
         Returns
         -------
@@ -238,7 +217,7 @@ class MeshProximity:
         pseudo_normal : (n, 3) unit pseudo-normal of the closest feature; face : (n,) face index.
         """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        cand = self.candidates(p) if candidates is None else candidates
+        cand = self.closest_faces(p)[:, None] if candidates is None else candidates
         tri = self.vertices[self.faces[cand]]  # (n, c, 3, 3)
         q, region = closest_on_triangles(p[:, None, :], tri[..., 0, :], tri[..., 1, :],
                                          tri[..., 2, :])

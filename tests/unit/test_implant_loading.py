@@ -93,6 +93,22 @@ def test_mesh_femur_matches_naive_and_the_analytic_surface(files, parametric):
     assert (np.einsum("ij,ij->i", n, n_exact)[far] > 0.95).all()
 
 
+def test_proximity_is_the_brute_force_distance_near_and_far(files):
+    """The AABB tree's closest face gives the brute-force distance over every face (to
+    roundoff) at points from the surface out to 20 mm, where a sampled lookup would miss."""
+    fv, ff = read_mesh(files / "femur.stl", units="mm")
+    prox = MeshProximity(fv, ff)
+    rng = np.random.default_rng(4)
+    centre = fv.mean(axis=0)
+    direction = rng.normal(size=(200, 3))
+    pts = centre + direction / np.linalg.norm(direction, axis=1)[:, None] \
+        * rng.uniform(0.0, 0.06, (200, 1))
+    closest, dist, _, _ = prox.closest(pts)
+    naive_closest, naive_dist = closest_points_naive(fv, ff, pts)
+    np.testing.assert_allclose(dist, naive_dist, atol=1e-12)
+    np.testing.assert_allclose(closest, naive_closest, atol=1e-9)
+
+
 def test_proximity_signs_inside_and_outside_a_closed_box():
     box = trimesh.creation.box(extents=(0.02, 0.01, 0.03))
     v, f = merge_vertices(box.vertices, box.faces)
