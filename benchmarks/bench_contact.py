@@ -5,7 +5,7 @@ the grid distance (new), JW as loaded before (file frames as a left knee, exact 
 with ``--old``), and DM (fitted frames, grid).
 
     python benchmarks/bench_contact.py [--frames N] [--skip-cad] [--old] [--repeat N]
-        [--baseline REV]
+        [--baseline REV] [--grid-tolerance T]
 
 Prints times (evaluations: best of ``--repeat`` x 10; cycles: CPU time of the first cycle,
 which fills a CAD femur's distance grid, and the best of the later ones, at least one; the
@@ -202,11 +202,13 @@ def baseline(argv: list[str], revision: str) -> list[dict]:
         return json.loads(saved.read_text())
 
 
-def _cad_implants(root: Path, old: bool) -> list[tuple[str, object]]:
+def _cad_implants(root: Path, old: bool, tolerance: float | None) -> list[tuple[str, object]]:
     from cosim.core.frames import Side
     from cosim.implant import load_implant
 
     out = []
+    grid = {} if tolerance is None else {"grid_tolerance": tolerance}  # (a --baseline library
+    # may predate the option)
     jw = root / "kneeloads" / "JW" / "implant"
     cuts = [jw / f"Tibial Insert_{side}_Cut_Ver2_Meshmixer.stl" for side in ("Medial", "Lateral")]
     if jw.is_dir():
@@ -219,7 +221,7 @@ def _cad_implants(root: Path, old: bool) -> list[tuple[str, object]]:
             out.append(("JW old (file, exact)", imp))
         t = time.perf_counter()
         imp = load_implant(jw / "Femoral Component.stl", jw / "Tibial Insert.stl",
-                           articular_paths=cuts, side=None, frames="fitted")
+                           articular_paths=cuts, side=None, frames="fitted", **grid)
         print(f"JW STL implant (fitted frames, {imp.side.value} knee, grid) loaded in "
               f"{time.perf_counter() - t:.2f} s")
         out.append(("JW new (fitted, grid)", imp))
@@ -228,7 +230,7 @@ def _cad_implants(root: Path, old: bool) -> list[tuple[str, object]]:
         t = time.perf_counter()
         imp = load_implant(dm / "Femoral Component contact.stl", dm / "Tibial Insert decimated.stl",
                            articular_paths=[dm / "Tibial Insert contact.stl"], side=None,
-                           frames="fitted")
+                           frames="fitted", **grid)
         print(f"DM STL implant (fitted frames, {imp.side.value} knee, grid) loaded in "
               f"{time.perf_counter() - t:.2f} s")
         out.append(("DM new (fitted, grid)", imp))
@@ -241,6 +243,9 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=101, help="frames of the CAD cycles")
     parser.add_argument("--skip-cad", action="store_true")
     parser.add_argument("--old", action="store_true", help="also the JW pair as loaded before")
+    parser.add_argument("--grid-tolerance", type=float, default=None,
+                        help="the CAD femurs' distance-grid tolerance [m] (default: the "
+                             "library's)")
     parser.add_argument("--data-dir", default=None,
                         help="reference data (default: $COSIM_DATA_DIR, else ../shared/data)")
     parser.add_argument("--baseline", metavar="REV",
@@ -256,7 +261,7 @@ def main() -> None:
               build_implant(DESIGNS["cr_conforming"], element_size=1e-3), 101)]
     root = find_data_dir(args.data_dir) or ROOT.parent / "shared" / "data"
     if not args.skip_cad:
-        cad = _cad_implants(Path(root), args.old)
+        cad = _cad_implants(Path(root), args.old, args.grid_tolerance)
         if not cad:
             print("CAD implants skipped: reference data not found (set COSIM_DATA_DIR)")
         named += [(name, implant, args.frames) for name, implant in cad]

@@ -26,6 +26,7 @@ from cosim.contact.settings import ContactLaw
 from cosim.contact.waveforms import Activity
 from cosim.core.errors import InputError
 from cosim.core.frames import POSE_DOFS
+from cosim.implant.distance_grid import DEFAULT_TOLERANCE
 from cosim.wear.settings import WearLaw
 from orchestrator.schedule import MAX_EPOCHS, ChangeMeasure, n_epochs
 
@@ -193,6 +194,12 @@ class ImplantConfig(_Section):
                           "as femoral_transform. Default: none.")
     file_units: str = Field(
         "m", pattern="^(m|mm)$", description="Length unit of the STL files (source: files).")
+    distance_tolerance_m: float = Field(
+        DEFAULT_TOLERANCE, gt=0,
+        description="Interpolation error allowed across a kink (a facet edge) of the femoral "
+                    "component's distance grid (source: files) [m]. The default is fast; 2.5e-6 "
+                    "keeps the grid within 5 um of the exact distance at the cost of a slower "
+                    "first cycle (docs/implants.md, 'Accuracy of the distance grid').")
     femoral_alignment: dict[str, float] = Field(
         default_factory=dict,
         description="Alignment error of the femoral component on its mount (seed 004 table 1), "

@@ -190,6 +190,7 @@ def _implant(config: StudyConfig):
     loaded = implant.load_implant(**paths, units=c.file_units,
                                   side=None if c.side == "auto" else side, frames=c.frames,
                                   femoral_origin=c.femoral_origin,
+                                  grid_tolerance=c.distance_tolerance_m,
                                   articular_paths=articular or None,
                                   femoral_transform=c.femoral_transform,
                                   insert_transform=c.insert_transform)

@@ -46,39 +46,52 @@ values and evaluates the polynomial and its gradient by Horner's rule; a query i
 already known to lie in the band and to be smooth takes this path alone, and one in a cell
 known to lie in the band with a kink goes straight to that cell's sub-grid (below).
 
-A cell is a kink cell when a second difference of the exact normals of its 64
-nodes along a grid line exceeds ``max_normal_kink`` (about (h / R)² on a smooth field of radius
-R, the angle θ across a kink): there the field has a kink (a sharp edge of the component, the
-medial axis, the sign flip behind an open patch's rim) that no smooth interpolant follows at
-spacing h. A kink cell in the band is refined: its SUB³ sub-cells (spacing h / SUB) are
-classified as they are reached, from the exact values and normals of their own 64 sub-nodes
-(filled on first use), by the same test with ``max_sub_kink``; a smooth sub-cell is
-interpolated as a cell is, and only a query in a sub-cell that fails the test (the kink itself,
-within about 2 h / SUB) is evaluated exactly. For that, the kink cell stores, when classified,
-the faces that can be closest to any of its points: every point of the cell is within
-``U = min_c |D_c| + √3 h`` of the surface (c its corners, the distance being 1-Lipschitz), so
-its closest face is within ``U + √3 h / 2`` of the cell centre
-(:meth:`~cosim.implant.proximity.MeshProximity.faces_within`); the exact distance is taken over
-those faces alone (the true closest face, with no k-d tree query).
+Kinks and the tolerance
+-----------------------
+Across a kink of angle θ (a facet edge, a sharp edge of the component, the medial axis) the
+cubic convolution at spacing h errs by up to ``3/16 θ h`` (the largest error of Catmull-Rom
+weights on ``max(0, x - a)`` over the kink's place a, at unit spacing); a kink of angle θ
+between two nodes makes a second difference of the exact node normals along a grid line of
+about θ (a smooth field of radius R about (h / R)²). So a cell is a kink cell when a second
+difference of the normals of its 64 nodes exceeds ``max_normal_kink = tolerance / (3/16 h)``.
 
-Potential pitfalls: facet edges are small kinks; across one the interpolation error is about
-θ h / 8 (θ the dihedral angle): a few micrometres for the JW femur at h = 0.5 mm, more for coarse
-meshes (choose h near their edge length, or lower ``max_normal_kink``). Beyond the band the
-value is a bound, not the distance. The first queries in a new region pay for the exact
-evaluation of its blocks (measured in docs/implants.md). The coefficients take 512 bytes
-per classified smooth cell (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a
-kink cell in the band about 30 kB (its sub-nodes' block, 8 bytes per stored face) plus 512
-bytes per smooth sub-cell. Across a sub-cell's stencil a kink of angle θ costs about
-θ h / (8 SUB) of accuracy, so ``max_sub_kink`` bounds the sub-grid's error as
-``max_normal_kink`` bounds the grid's.
+A kink cell is refined: the field there is T + C, with T the grid's own interpolant (the same
+polynomials as in a smooth cell, continuous across every cell) and C a correction interpolated
+on the cell's sub-grid (spacing h / SUB) from its sub-nodes, ``C = exact - T`` at a sub-node
+that lies in kink cells only (1 to 8 cells hold it, on their faces and edges) and 0 where a
+smooth cell holds it. So C vanishes on every face where a kink cell meets a smooth one, and two
+kink cells sample their shared face at the same sub-nodes with the same values: the field is
+continuous everywhere (no step at a refined cell's face, which a contact solver would meet as
+a force step), C1 inside cells and sub-cells. A kink cell's 26 neighbours are classified before
+its sub-nodes are filled, so the values do not depend on the order of the queries. Its SUB³
+sub-cells are classified as they are reached, by the same test on the exact normals of their
+64 sub-nodes with ``max_sub_kink`` (the tolerance at spacing h / SUB, at most
+``MAX_SUB_KINK``); in a smooth sub-cell T, re-expanded in the sub-cell's offsets, and C are
+stored as one tricubic polynomial, and a query in a sub-cell that fails (the kink itself, within
+about 2 h / SUB, or the sign flip behind an open patch's rim) gets the exact distance.
+
+Potential pitfalls: a faceted mesh has a kink at every edge (θ its dihedral angle), so a small
+``tolerance`` refines most cells of a coarse mesh's band and the first queries there pay for
+their sub-nodes; following the facets closely also makes a pose solve meet their steps in
+force (docs/implants.md measures both). Several kinks within one stencil add their errors.
+Beyond the band the value is a bound, not the distance. The first queries in a new region pay
+for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
+(tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell about 30 kB (its
+sub-nodes' block) plus 512 bytes per smooth sub-cell.
 """
+
+from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cosim.implant.proximity import MeshProximity, closest_points_naive
 
-__all__ = ["DistanceGrid", "signed_distance_naive"]
+__all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
+
+KINK_ERROR = 3 / 16  # largest Catmull-Rom error across a kink of unit angle, unit spacing
+DEFAULT_TOLERANCE = 45e-6  # [m]: max_normal_kink 0.6 at h = 0.4 mm (docs/implants.md)
+MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp edge) is exact
 
 BLOCK = 4
 COARSE = 4  # the far-field level has every COARSE-th node
@@ -90,6 +103,11 @@ _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
 _OFFSETS = np.stack(np.meshgrid(_STENCIL, _STENCIL, _STENCIL, indexing="ij"), -1).reshape(-1, 3)
 _SUB_CELLS = np.array(list(np.ndindex(SUB, SUB, SUB)))  # a kink cell's sub-cells, row-major
+_NEIGHBOURS = np.array([o for o in np.ndindex(3, 3, 3) if o != (1, 1, 1)]) - 1
+# per sub-cell offset s along an axis, M[m, i] = C(i, m) s^(i - m) / SUB^i: the powers u^m of
+# a cubic Σ a_i x^i of the cell's offset x = (s + u) / SUB in those of the sub-cell's u
+_RESCALE = np.array([[[comb(i, m) * s ** (i - m) / SUB**i if i >= m else 0.0
+                       for i in range(4)] for m in range(4)] for s in range(SUB)])
 # per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
 # smooth cell none of whose points the bounds can put beyond the band (interpolated like 3); 6
 # an unclassified cell whose points queried so far were all beyond the band (checked per
@@ -145,21 +163,20 @@ class DistanceGrid:
     pad : growth of the mesh's bounding box on every side [m].
     band : half width of the band around the surface where the distance is interpolated;
         beyond it a bound is returned (see the module docstring) [m].
-    max_normal_kink : largest second difference of the node normals along a grid line of a
-        query's 64 nodes for which the interpolation is used: a smooth field has about
-        (h / R)², a kink of angle θ between two nodes about θ [-].
-    max_sub_kink : the same for the 64 sub-nodes of a sub-cell of a kink cell [-].
+    tolerance : the interpolation error allowed across one kink, ``3/16 θ h`` (module
+        docstring): it sets the kink tests ``max_normal_kink = tolerance / (3/16 h)`` of the
+        cells and ``max_sub_kink`` of the sub-cells [m].
     """
 
     def __init__(self, exact: MeshProximity, spacing: float = 0.4e-3, band: float = 2e-3,
-                 pad: float = 5e-3, max_normal_kink: float = 0.6, max_sub_kink: float = 0.5):
-        if spacing <= 0 or band <= 0 or pad < band or max_normal_kink <= 0 or max_sub_kink <= 0:
-            raise ValueError("spacing, band, max_normal_kink and max_sub_kink must be positive, "
-                             "pad >= band")
+                 pad: float = 5e-3, tolerance: float = DEFAULT_TOLERANCE):
+        if spacing <= 0 or band <= 0 or pad < band or tolerance <= 0:
+            raise ValueError("spacing, band and tolerance must be positive, pad >= band")
         self.exact = exact
         self.spacing = float(spacing)
-        self.max_normal_kink = float(max_normal_kink)
-        self.max_sub_kink = float(max_sub_kink)
+        self.tolerance = float(tolerance)
+        self.max_normal_kink = tolerance / (KINK_ERROR * spacing)
+        self.max_sub_kink = min(MAX_SUB_KINK, tolerance / (KINK_ERROR * spacing / SUB))
         lo = exact.vertices.min(axis=0) - pad - 2 * spacing
         hi = exact.vertices.max(axis=0) + pad + 2 * spacing
         n_blocks = np.ceil((hi - lo) / (spacing * BLOCK)).astype(np.int64)
@@ -171,19 +188,22 @@ class DistanceGrid:
         self._filled = np.zeros(tuple(n_blocks), dtype=bool)
         self._cell_state = np.zeros(tuple(self.shape), dtype=np.int8)  # _UNKNOWN ... _FAR
         self._cell_state.flat[0] = _FAR  # where the points outside the grid look (far by box)
-        # per smooth cell: 1 + its row in _coef (the tricubic coefficients); per kink cell in
-        # the band: 1 + its row in _kink_span (start, count of its faces in _kink_faces); 0 before
+        # per smooth cell: 1 + its row in _coef (the tricubic coefficients); per kink cell:
+        # 1 + its row in _kink_cells (its coefficients' row in _coef, its flat index, its
+        # sub-grid's row or -1 before its first query there); 0 before
         self._slot = np.zeros(tuple(self.shape), dtype=np.int32)
         self._coef = np.empty((0, 64))
         self._n_coef = 0
-        self._kink_span = np.empty((0, 3), dtype=np.int64)  # + the cell's flat index
-        self._kink_faces = np.empty(0, dtype=np.int64)
-        self._n_kink = self._n_kink_faces = 0
-        # per kink cell (its row): the exact values and normals of its block of sub-nodes
-        # (spacing h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not
-        # classified, -1 a kink, else 1 + its row in _coef
+        self._kink_cells = np.empty((0, 3), dtype=np.int64)
+        self._n_kink = 0
+        # per sub-grid (its row; the kink cell's row in _sub_owner): the correction (exact -
+        # grid interpolant, or 0) and the exact normals of its block of sub-nodes (spacing
+        # h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not classified,
+        # -1 a kink, else 1 + its row in _coef
+        self._sub_owner = np.empty(0, dtype=np.int64)
+        self._n_sub = 0
         self._sub_values = np.empty((0, _SUB_SIDE**3))
-        self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float32)
+        self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float16)  # for the test
         self._sub_filled = np.empty((0, _SUB_SIDE**3), dtype=bool)
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
@@ -275,21 +295,15 @@ class DistanceGrid:
                 + np.sqrt(3.0) * self.spacing <= self.band
             smooth = kink <= self.max_normal_kink
             self._cell_state.ravel()[new] = np.where(smooth, 1, 2) + 2 * core
-            coef = values[smooth]
+            coef = values
             for axis in (1, 2, 3):
                 coef = _catmull_rom(coef, axis)
-            self._store(new[smooth], coef.transpose(0, 3, 2, 1).reshape(-1, 64))
-            kink = ~smooth & core
-            if kink.any():
-                reach = np.abs(corners[kink]).reshape(kink.sum(), -1).min(axis=1) \
-                    + 1.5 * np.sqrt(3.0) * self.spacing
-                self._store_kink_faces(new[kink], reach)
+            rows = self._append_coef(coef.transpose(0, 3, 2, 1).reshape(-1, 64))
+            self._slot.ravel()[new[smooth]] = rows[smooth]
+            if not smooth.all():
+                self._store_kinks(new[~smooth], rows[~smooth] - 1)
             state = self._cell_state.ravel()[flat]
         return (state == _SMOOTH) | (state == _SMOOTH_BAND) | (state == _SMOOTH_NEAR)
-
-    def _store(self, cells: NDArray[np.int64], coef: Array) -> None:
-        """Append the (m, 64) coefficients of the m cells (flat lower-corner node indices)."""
-        self._slot.ravel()[cells] = self._append_coef(coef)
 
     def _append_coef(self, coef: Array) -> NDArray[np.int64]:
         """Append (m, 64) tricubic coefficients to ``_coef``; their rows + 1."""
@@ -300,32 +314,49 @@ class DistanceGrid:
         self._n_coef = end
         return rows
 
-    def _store_kink_faces(self, cells: NDArray[np.int64], reach: Array) -> None:
-        """Store the faces that can be closest to a point of each of the m kink cells (flat
-        lower-corner node indices): those within ``reach`` (m,) of the cell centre, where
-        ``reach`` = min |corner value| + √3 h (a bound of the distance anywhere in the cell:
-        the 1-Lipschitz distance grows by at most the cell diagonal from a corner) + √3 h / 2
-        (the centre's distance from any point of the cell) [m]."""
-        node = np.stack(np.unravel_index(cells, tuple(self.shape)), axis=1)
-        centre = self.origin + (node + 0.5) * self.spacing
-        start, faces = self.exact.faces_within(centre, reach * (1 + 1e-9))
-        end, f_end = self._n_kink + len(cells), self._n_kink_faces + len(faces)
-        self._kink_span = _grown(self._kink_span, self._n_kink, end)
-        self._kink_faces = _grown(self._kink_faces, self._n_kink_faces, f_end)
-        for name in ("_sub_values", "_sub_normals", "_sub_filled", "_sub_slot"):
-            setattr(self, name, _grown(getattr(self, name), self._n_kink, end, least=64))
-        self._kink_span[self._n_kink:end] = np.stack(
-            [self._n_kink_faces + start[:-1], np.diff(start), cells], axis=1)
-        self._kink_faces[self._n_kink_faces:f_end] = faces
+    def _store_kinks(self, cells: NDArray[np.int64], coef_rows: NDArray[np.int64]) -> None:
+        """Give each of the m kink cells (flat lower-corner node indices) a row: its
+        coefficients' row in ``_coef`` (its sub-grid comes with its first query there)."""
+        end = self._n_kink + len(cells)
+        self._kink_cells = _grown(self._kink_cells, self._n_kink, end)
+        self._kink_cells[self._n_kink:end] = np.stack(
+            [coef_rows, cells, np.full(len(cells), -1)], axis=1)
         self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
-        self._n_kink, self._n_kink_faces = end, f_end
+        self._n_kink = end
 
-    def _kink_candidates(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
-        """(n, c) the stored faces of n kink cells of the band (flat lower-corner indices),
-        each row padded with its last face (a repeated face does not change the closest)."""
-        start, count, _ = self._kink_span[self._slot.ravel()[flat] - 1].T
-        pad = np.minimum(np.arange(count.max()), count[:, None] - 1)
-        return self._kink_faces[start[:, None] + pad]
+    def _classify(self, cell: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Classify the (n, 3) cells not classified yet (also those guessed beyond the band)
+        that have a full stencil in the grid; their flat indices, -1 for the others."""
+        valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        flat = np.where(valid, cell @ self._strides, -1)
+        state = self._cell_state.ravel()[np.maximum(flat, 0)]
+        new = valid & ((state == _UNKNOWN) | (state == _FAR))
+        if new.any():
+            self._cell_state.ravel()[flat[new]] = _UNKNOWN
+            self._ensure_filled(cell[new] - 1, cell[new] + 2)
+            self._smooth(np.unique(flat[new]))
+        return flat
+
+    def _corrections(self, index: NDArray[np.int64], exact: Array) -> Array:
+        """The correction of sub-nodes (n, 3) sub-grid indices (spacing h / SUB) with exact
+        distances ``exact``: ``exact - T`` (T the grid's interpolant, continuous across cells)
+        where every cell that holds the sub-node (1 to 8, on their faces) is a kink cell, else
+        0, so that the corrected field is continuous where a kink cell meets a smooth one."""
+        lo, hi = (index + SUB - 1) // SUB - 1, index // SUB  # the cells holding it, per axis
+        everywhere = np.ones(len(index), dtype=bool)
+        for pick in _CORNERS:
+            cell = np.where(pick == 1, hi, lo)
+            valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+            state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
+            everywhere &= valid & ((state == _KINK) | (state == _KINK_BAND))
+        out = np.zeros(len(index))
+        i = np.flatnonzero(everywhere)
+        if len(i):
+            flat = hi[i] @ self._strides
+            coarse, _ = self._raw_rows(self._kink_cells[self._slot.ravel()[flat] - 1, 0],
+                                       (index[i] - hi[i] * SUB) / SUB)
+            out[i] = exact[i] - coarse
+        return out
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
                   ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
@@ -335,18 +366,37 @@ class DistanceGrid:
         meaningless and the point is evaluated exactly)."""
         u = t * SUB
         sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
-        key = (self._slot.ravel()[flat] - 1) * SUB**3 + sub @ np.array([SUB * SUB, SUB, 1])
+        row = self._slot.ravel()[flat] - 1
+        grid_row = self._kink_cells[row, 2]
+        if (grid_row < 0).any():
+            self._add_sub_grids(np.unique(row[grid_row < 0]))
+            grid_row = self._kink_cells[row, 2]
+        key = grid_row * SUB**3 + sub @ np.array([SUB * SUB, SUB, 1])
         slot = self._sub_slot.ravel()[key]
         if (slot == 0).any():
             self._classify_sub_cells(np.unique(key[slot == 0]))
             slot = self._sub_slot.ravel()[key]
         return slot - 1, u - sub, slot > 0
 
+    def _add_sub_grids(self, rows: NDArray[np.int64]) -> None:
+        """Room for the sub-grids of the kink cells ``rows``, once their 26 neighbours are
+        classified (their states decide the corrections of the sub-nodes they share)."""
+        corner = np.stack(np.unravel_index(self._kink_cells[rows, 1], tuple(self.shape)), 1)
+        self._classify((corner[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
+        end = self._n_sub + len(rows)
+        for name in ("_sub_values", "_sub_normals", "_sub_filled", "_sub_slot"):
+            setattr(self, name, _grown(getattr(self, name), self._n_sub, end, least=64))
+        self._sub_owner = _grown(self._sub_owner, self._n_sub, end)
+        self._sub_owner[self._n_sub:end] = rows
+        self._kink_cells[rows, 2] = np.arange(self._n_sub, end)
+        self._n_sub = end
+
     def _in_kinks(self, p: Array, t: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
-        """Signed distance and normal at (n, 3) points in kink cells of the band (flat
-        lower-corner indices, (n, 3) offsets t in the cell): the cubic convolution of the
-        cell's sub-grid (spacing h / SUB) in sub-cells that pass the kink test, else the
-        exact distance over the cell's stored faces."""
+        """Signed distance and normal at (n, 3) points in kink cells (flat lower-corner
+        indices, (n, 3) offsets t in the cell): the grid's interpolant T plus the cubic
+        convolution of the correction on the cell's sub-grid (spacing h / SUB), one
+        polynomial per sub-cell, in sub-cells that pass the kink test, else the exact
+        distance."""
         rows, t_sub, smooth = self._sub_rows(t, flat)
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))
@@ -354,29 +404,26 @@ class DistanceGrid:
         if len(s):
             d[s], normal[s] = self._interpolate_rows(rows[s], t_sub[s])
         if len(e):
-            d[e], normal[e] = self._exact_in_kinks(p[e], flat[e])
+            d[e], normal[e] = self.exact.signed_distance(p[e])
         return d, normal
 
-    def _exact_in_kinks(self, p: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
-        """The exact signed distance and normal at (n, 3) points in kink cells of the band,
-        over each cell's stored faces."""
-        return self.exact.signed_distance(p, self._kink_candidates(flat))
-
     def _classify_sub_cells(self, keys: NDArray[np.int64]) -> None:
-        """Classify the sub-cells ``row * SUB³ + sub`` of kink cells: fill their 64 sub-nodes
-        exactly (as the grid's nodes: the same point always gets the same value), apply the
-        kink test, and store the coefficients of the smooth ones."""
+        """Classify the sub-cells ``row * SUB³ + sub`` of sub-grids: fill their 64 sub-nodes
+        (the exact normal and the correction of :meth:`_corrections`: the same point always
+        gets the same value), apply the kink test to the exact normals, and store the
+        coefficients of the smooth ones' corrections."""
         row, sub = np.divmod(keys, SUB**3)
         local = _SUB_CELLS[sub][:, None, :] + _OFFSETS[None] + 1  # (m, 64, 3) in the block
         node = row[:, None] * _SUB_SIDE**3 + local @ _SUB_STRIDES  # into _sub_values.ravel()
         need = np.unique(node[~self._sub_filled.ravel()[node]])
         if len(need):
             r, b = np.divmod(need, _SUB_SIDE**3)
-            corner = np.stack(np.unravel_index(self._kink_span[r, 2], tuple(self.shape)), 1)
+            corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[r], 1],
+                                               tuple(self.shape)), 1)
             block = np.stack(np.unravel_index(b, (_SUB_SIDE,) * 3), 1)
             index = corner * SUB + block - 1  # on the sub-grid: one value per point
             d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
-            self._sub_values.ravel()[need] = d
+            self._sub_values.ravel()[need] = self._corrections(index, d)
             self._sub_normals.reshape(-1, 3)[need] = n
             self._sub_filled.ravel()[need] = True
         nrm = self._sub_normals.reshape(-1, 3)[node].reshape(-1, 4, 4, 4, 3)
@@ -388,8 +435,15 @@ class DistanceGrid:
         coef = self._sub_values.ravel()[node[smooth]].reshape(-1, 4, 4, 4)
         for axis in (1, 2, 3):
             coef = _catmull_rom(coef, axis)
+        coef = coef.transpose(0, 3, 2, 1)  # (m, z, y, x) powers of the sub-cell offsets
+        # + the cell's polynomial T in the sub-cell's offsets: one polynomial of T + correction
+        s = _SUB_CELLS[sub[smooth]]
+        t = self._coef[self._kink_cells[self._sub_owner[row[smooth]], 0]].reshape(-1, 4, 4, 4)
+        t = np.einsum("nzyi,nmi->nzym", t, _RESCALE[s[:, 0]])
+        t = np.einsum("nziy,nmi->nzmy", t, _RESCALE[s[:, 1]])
+        t = np.einsum("nizy,nmi->nmzy", t, _RESCALE[s[:, 2]])
         slot = np.full(len(keys), -1, dtype=np.int32)
-        slot[smooth] = self._append_coef(coef.transpose(0, 3, 2, 1).reshape(-1, 64))
+        slot[smooth] = self._append_coef((coef + t).reshape(-1, 64))
         self._sub_slot.ravel()[keys] = slot
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
@@ -414,34 +468,24 @@ class DistanceGrid:
         rows = self._slot.ravel()[cells] - 1
         interpolated = ready.copy()
         kink = path == _IN_KINK  # a kink whose corners prove |d| <= band: what _general gives
-        exact = np.zeros(0, dtype=np.int64)
-        if kink.any():  # one interpolation with the ready points for its smooth sub-cells
-            k = np.flatnonzero(kink)
-            rows[k], t[k], smooth = self._sub_rows(t[k], cells[k])
-            interpolated[k[smooth]] = True
-            exact = k[~smooth]
         rest = path == _GENERAL
         bound = np.flatnonzero(path == _BOUND)
         if len(bound):
             d[bound], normal[bound], decided = self._bounds(p[bound])
             undecided = bound[~decided]
-            if len(undecided):  # as _general: interpolated in a smooth cell, exact in a kink
+            if len(undecided):  # as _general: interpolated in a smooth cell, corrected in a kink
                 state = self._cell_state.ravel()[cells[undecided]]
                 interpolated[undecided[state == _SMOOTH]] = True
-                exact = np.concatenate([exact, undecided[state == _KINK]])
+                kink[undecided[state == _KINK]] = True
                 wrong = undecided[state == _FAR]  # the guess of a _FAR cell was wrong there
                 self._cell_state.ravel()[cells[wrong[in_grid[wrong]]]] = _UNKNOWN
                 rest[wrong] = True
         i = np.flatnonzero(interpolated)
         if len(i):
             d[i], normal[i] = self._interpolate_rows(rows[i], t[i])
-        if len(exact):
-            kink_band = self._cell_state.ravel()[cells[exact]] == _KINK_BAND
-            e, k = exact[kink_band], exact[~kink_band]
-            if len(e):
-                d[e], normal[e] = self._exact_in_kinks(p[e], cells[e])
-            if len(k):  # outside the band's proof: the exact distance of the k-d tree
-                d[k], normal[k] = self.exact.signed_distance(p[k])
+        k = np.flatnonzero(kink)
+        if len(k):
+            d[k], normal[k] = self._in_kinks(p[k], t[k], cells[k])
         rest = np.flatnonzero(rest)
         if len(rest):
             d[rest], normal[rest] = self._general(p[rest], g[rest], cell[rest], in_grid[rest],
@@ -494,7 +538,7 @@ class DistanceGrid:
             d[s], normal[s] = self._interpolate(flat[smooth], g[s] - c[smooth])
             inside[idx[~smooth]] = False
         exact = ~(far | inside)
-        kink = exact & in_grid & (self._cell_state.ravel()[cells] == _KINK_BAND)
+        kink = exact & in_grid
         if kink.any():
             d[kink], normal[kink] = self._in_kinks(p[kink], g[kink] - cell[kink],
                                                    cells[kink])
@@ -557,11 +601,15 @@ class DistanceGrid:
         gradient."""
         return self._interpolate_rows(self._slot.ravel()[flat] - 1, t)
 
+    def _raw_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
+        """Value and gradient [per unit of the offsets] of the tricubic polynomials in ``rows``
+        of ``_coef`` (of cells or sub-cells) at the (n, 3) offsets t in them."""
+        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
+
     def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of
         cells or sub-cells) at the (n, 3) offsets t in them."""
-        coef = self._coef[rows]  # one gathered row per point
-        d, grad = _tricubic(np.ascontiguousarray(coef.T), t)
+        d, grad = self._raw_rows(rows, t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
 

@@ -28,6 +28,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from cosim.core.errors import ConvergenceError, InputError, MeshError, parse_enum
 from cosim.core.frames import Side, mirror_z, pose_matrix, transform_points
+from cosim.implant.distance_grid import DEFAULT_TOLERANCE
 from cosim.implant.femoral import FemoralSurface
 from cosim.implant.implant import Implant
 from cosim.implant.insert import MEDIAL, Insert, implausible_thickness
@@ -532,6 +533,7 @@ def load_implant(femoral_path: str | Path, insert_path: str | Path,
                  name: str | None = None, neutral_pose: ArrayLike | None = None,
                  frames: FrameSource | str = FrameSource.FILE,
                  grid_spacing: float | None = DEFAULT_GRID_SPACING,
+                 grid_tolerance: float = DEFAULT_TOLERANCE,
                  femoral_origin: FemoralOrigin | str = FemoralOrigin.POSTERIOR_CONDYLES,
                  **insert_options) -> Implant:
     """A real implant: femoral component as a :class:`MeshFemur`, the insert from its file.
@@ -555,6 +557,8 @@ def load_implant(femoral_path: str | Path, insert_path: str | Path,
         dwell points: :mod:`cosim.implant.landmarks`); the files of both must share one frame.
     grid_spacing : node spacing of the femur's distance grid [m] (:class:`MeshFemur`); None
         evaluates the exact point-triangle distance at every query (slower, kinked normals).
+    grid_tolerance : the grid's interpolation error allowed across a kink [m]
+        (:class:`MeshFemur`; the default is fast, a few micrometres costs time: docs/implants.md).
     femoral_origin : with fitted frames, the origin of the femoral frame
         (:class:`~cosim.implant.landmarks.FemoralOrigin`): POSTERIOR_CONDYLES (default: on the
         posterior condyles' axis, where a simulator flexes the component) or DISTAL_ARC (the
@@ -579,7 +583,8 @@ def load_implant(femoral_path: str | Path, insert_path: str | Path,
     insert = load_insert(insert_path, units, insert_transform, side, articular_paths,
                          **insert_options)
     fv, ff = read_mesh(femoral_path, units, femoral_transform, side)
-    femoral = MeshFemur(fv, ff, name=Path(femoral_path).stem, grid_spacing=grid_spacing)
+    femoral = MeshFemur(fv, ff, name=Path(femoral_path).stem, grid_spacing=grid_spacing,
+                        grid_tolerance=grid_tolerance)
     if neutral_pose is None and guess is not None:  # lowered onto the insert from above
         guess[4] = insert.node_positions[:, 1].max() - fv[:, 1].min() + 1e-3
     if neutral_pose is not None:

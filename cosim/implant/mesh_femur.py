@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cosim.core.arrays import readonly
 from cosim.core.frames import mirror_z
-from cosim.implant.distance_grid import DistanceGrid
+from cosim.implant.distance_grid import DEFAULT_TOLERANCE, DistanceGrid
 from cosim.implant.proximity import MeshProximity
 
 __all__ = ["MeshFemur"]
@@ -32,12 +32,16 @@ class MeshFemur:
     faces : (m, 3) outward counter-clockwise triangles.
     name : label (usually the file name).
     grid_spacing : node spacing of the distance grid [m], or None for the exact distance.
+    grid_tolerance : the grid's interpolation error allowed across a kink (a facet edge) [m]
+        (:class:`~cosim.implant.distance_grid.DistanceGrid`; docs/implants.md measures the
+        accuracy and the cost of its values).
     """
 
     vertices: NDArray[np.float64]
     faces: NDArray[np.int64]
     name: str = "femoral component"
     grid_spacing: float | None = None
+    grid_tolerance: float = DEFAULT_TOLERANCE
 
     def __post_init__(self):
         object.__setattr__(self, "vertices", readonly(self.vertices, np.float64))
@@ -53,7 +57,7 @@ class MeshFemur:
         """The distance grid (None without ``grid_spacing``); filled as queries reach it."""
         if self.grid_spacing is None:
             return None
-        return DistanceGrid(self.proximity, self.grid_spacing)
+        return DistanceGrid(self.proximity, self.grid_spacing, tolerance=self.grid_tolerance)
 
     @cached_property
     def bounds(self) -> NDArray[np.float64]:
@@ -74,4 +78,4 @@ class MeshFemur:
     def mirrored(self) -> "MeshFemur":
         """Reflected in z = 0 (right <-> left), faces reversed to keep outward normals."""
         return MeshFemur(mirror_z(self.vertices), self.faces[:, ::-1], self.name,
-                         self.grid_spacing)
+                         self.grid_spacing, self.grid_tolerance)

@@ -7,10 +7,12 @@ from cosim.core.frames import pose_matrix, transform_points
 from cosim.implant import DESIGNS, build_implant, load_implant
 from cosim.implant.distance_grid import (
     _FAR,
+    _KINK,
     _KINK_BAND,
     _SMOOTH,
     _SMOOTH_BAND,
     _SMOOTH_NEAR,
+    DEFAULT_TOLERANCE,
     SUB,
     DistanceGrid,
     _catmull_rom,
@@ -145,8 +147,8 @@ def test_far_points_get_a_bound_and_values_do_not_depend_on_query_order(femur):
 def test_classified_cells_take_the_short_paths_with_the_general_paths_values(femur):
     """Points near the whole component (rims included): queried again once their cells are
     classified, those in smooth in-band cells are interpolated and those in kink cells with
-    in-band corners get the exact distance directly; every value and normal is bit for bit
-    what the general path (box, far field, classification, exact) gives."""
+    in-band corners go straight to their sub-grids; every value and normal is bit for bit
+    what the general path (box, far field, classification, sub-grid) gives."""
     rng = np.random.default_rng(4)
     v = femur.vertices
     p = v[rng.choice(len(v), 600)] + rng.uniform(-1e-3, 1e-3, (600, 3))
@@ -202,6 +204,40 @@ def test_jw_femur_grid_within_5_um_at_the_insert_nodes(shared_file):
     assert np.abs(d - exact[near]).max() < TOL
 
 
+_CAD_FEMURS = {"JW": "kneeloads/JW/implant/Femoral Component.stl",
+               "DM": "kneeloads/DM/Geometry/Femoral Component contact.stl"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(_CAD_FEMURS))
+@pytest.mark.parametrize("tolerance, bound", [(2.5e-6, TOL), (DEFAULT_TOLERANCE,
+                                                                 DEFAULT_TOLERANCE)])
+def test_cad_femur_grid_within_its_tolerance_in_the_band(shared_file, name, tolerance, bound):
+    """At random points within the band of the whole JW and DM femoral components (rims,
+    flanges and the open DM patch's edge included), the grid is within ``bound`` of the
+    exact distance (the AABB tree's, itself checked against the brute force): 5 µm with
+    ``tolerance`` 2.5 µm, the default tolerance itself by default."""
+    from cosim.implant.loading import read_mesh
+
+    v, f = read_mesh(shared_file(_CAD_FEMURS[name]), "m")
+    prox = MeshProximity(v, f)
+    rng = np.random.default_rng(0)
+    n = 6000
+    w = rng.dirichlet([1, 1, 1], n)
+    base = np.einsum("ij,ijk->ik", w, v[f[rng.integers(0, len(f), n)]])
+    _, normal = prox.signed_distance(base)
+    offset = np.concatenate([rng.uniform(-2.5e-3, 2.5e-3, n // 2), rng.uniform(-1e-4, 1e-4,
+                                                                                n // 2)])
+    p = base + offset[:, None] * normal + rng.normal(size=(n, 3)) * 1e-5
+    grid = DistanceGrid(prox, 0.4e-3, tolerance=tolerance)
+    d, _ = grid.signed_distance(p)
+    exact, _ = prox.signed_distance(p)
+    assert np.array_equal(exact[:40], signed_distance_naive(prox, p[:40]))
+    band = np.abs(exact) <= grid.band
+    assert band.sum() > 0.8 * n
+    assert np.abs(d - exact)[band].max() < bound
+
+
 def test_faces_within_is_the_brute_force_selection(femur):
     """``faces_within`` gives, per centre, exactly the faces whose closest point is within the
     radius, ascending: the brute-force selection over every face."""
@@ -217,45 +253,109 @@ def test_faces_within_is_the_brute_force_selection(femur):
     assert (np.diff(start) == 0).any() and np.diff(start).max() > 20  # none and many
 
 
+def _path_of(grid, p):
+    """Per point: its cell's state and, in a kink cell, whether its sub-cell is evaluated
+    exactly (a sub-cell that failed the kink test)."""
+    g = (p - grid.origin) / grid.spacing
+    cell = np.floor(g).astype(np.int64)
+    flat = cell @ grid._strides
+    state = grid._cell_state.ravel()[flat]
+    kink = (state == _KINK) | (state == _KINK_BAND)
+    exact = np.zeros(len(p), dtype=bool)
+    sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
+    sub_grid = grid._kink_cells[grid._slot.ravel()[flat[kink]] - 1, 2]
+    key = sub_grid * SUB**3 + sub @ [SUB * SUB, SUB, 1]
+    exact[kink] = (sub_grid >= 0) & (grid._sub_slot.ravel()[np.maximum(key, 0)] < 0)
+    return state, kink, exact
+
+
 def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distance(patch):
     """Behind the rim of an open patch the signed distance flips sign, so the cells there are
-    kinks. A query in one is interpolated on the cell's sub-grid (spacing h / SUB) where the
-    sub-cell passes the kink test, within 5 µm of the exact distance over every face; in a
-    sub-cell that fails it, it is that exact distance bit for bit (values and normals), taken
-    over the faces stored for the cell, which reach the closest face anywhere in the cell (at
-    random points of 20 kink cells the nearest stored face is as near as the nearest of all).
-    The values do not depend on the order of the queries."""
+    kinks. A query in one is the grid's interpolant plus a correction on the cell's sub-grid
+    (spacing h / SUB) where the sub-cell passes the kink test, within 5 µm of the exact
+    distance over every face; in a sub-cell that fails it, it is the exact distance bit for
+    bit (values and normals). The values do not depend on the order of the queries."""
     rng = np.random.default_rng(8)
     p = patch.vertices[rng.choice(len(patch.vertices), 800)] + rng.uniform(-1.5e-3, 1.5e-3,
                                                                            (800, 3))
     grid = DistanceGrid(patch, spacing=0.5e-3)
     grid.signed_distance(p)  # fills and classifies the cells
     d, n = grid.signed_distance(p)
-    g = (p - grid.origin) / grid.spacing
-    cell = np.floor(g).astype(np.int64)
-    flat = cell @ grid._strides
-    kink = grid._cell_state.ravel()[flat] == _KINK_BAND
-    assert kink.sum() >= 30 and (d[kink] < -0.5e-3).any() and (d[kink] > 0.5e-3).any()
-    d_all, n_all = patch.signed_distance(p[kink], _all_faces(patch, kink.sum()))
-    assert np.abs(d[kink] - d_all).max() < TOL
-    sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
-    key = (grid._slot.ravel()[flat[kink]] - 1) * SUB**3 + sub @ [SUB * SUB, SUB, 1]
-    exact = grid._sub_slot.ravel()[key] < 0
-    assert exact.sum() >= 3 and (~exact).sum() >= 10  # both kinds of sub-cell are met
-    assert np.array_equal(d[kink][exact], d_all[exact])
-    assert np.array_equal(n[kink][exact], n_all[exact])
-    cells = np.unique(cell[kink], axis=0)[:20]
-    q = grid.origin + (cells[:, None] + rng.random((len(cells), 6, 3))).reshape(-1, 3) \
-        * grid.spacing
-    _, dist_stored, _, _ = patch.closest(q, grid._kink_candidates(np.repeat(
-        cells @ grid._strides, 6)))
-    _, dist_all, _, _ = patch.closest(q, _all_faces(patch, len(q)))
-    assert np.array_equal(dist_stored, dist_all)
+    state, kink, exact = _path_of(grid, p)
+    band = kink & (state == _KINK_BAND)
+    assert band.sum() >= 30 and (d[band] < -0.5e-3).any() and (d[band] > 0.5e-3).any()
+    d_all, n_all = patch.signed_distance(p[band], _all_faces(patch, band.sum()))
+    assert np.abs(d[band] - d_all).max() < TOL
+    assert exact.sum() >= 3 and (kink & ~exact).sum() >= 10  # both kinds of sub-cell are met
+    d_tree, n_tree = patch.signed_distance(p[exact])
+    assert np.array_equal(d[exact], d_tree) and np.array_equal(n[exact], n_tree)
     other = DistanceGrid(patch, spacing=0.5e-3)
     d_other = np.empty(len(p))
     for chunk in np.array_split(rng.permutation(len(p)), 9):
         d_other[chunk] = other.signed_distance(p[chunk])[0]
     assert np.array_equal(d_other, d)
+
+
+def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
+    """At a sub-node that only kink cells hold, interpolant + correction is the exact distance
+    (to roundoff: the correction interpolates exact - T there); at one on a face shared with a
+    smooth cell, it is the smooth cell's interpolant (the correction vanishes)."""
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=2e-6)
+    p = _near_points(femur, 300, 0.6e-3, seed=21)
+    grid.signed_distance(p)
+    rows = np.flatnonzero((grid._sub_slot[:grid._n_sub] != 0).any(axis=1))[:40]
+    corner = np.stack(np.unravel_index(grid._kink_cells[grid._sub_owner[rows], 1],
+                                       tuple(grid.shape)), 1)
+    local = np.stack(np.meshgrid(*[np.arange(SUB)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    index = (corner[:, None, :] * SUB + local[None]).reshape(-1, 3)  # sub-nodes of those cells
+    q = grid.origin + index * (grid.spacing / SUB)
+    state, kink, exact = _path_of(grid, q)
+    d, _ = grid.signed_distance(q)
+    truth, _ = femur.signed_distance(q)
+    correction = grid._corrections(index, truth)
+    inner = kink & ~exact & (correction != 0)
+    assert inner.sum() >= 200
+    assert np.abs(d[inner] - truth[inner]).max() < 1e-12
+    boundary = kink & ~exact & (correction == 0) & np.any(index % SUB == 0, axis=1)
+    assert boundary.sum() >= 20
+    g = (q[boundary] - grid.origin) / grid.spacing
+    cell = np.floor(g).astype(np.int64)
+    coarse_row = grid._kink_cells[grid._slot.ravel()[cell @ grid._strides] - 1, 0]
+    coarse, _ = grid._raw_rows(coarse_row, g - cell)  # the polynomial T of the smooth cells
+    assert np.abs(d[boundary] - coarse).max() < 1e-12
+
+
+def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
+    """Along segments from kink cells into their smooth face neighbours, consecutive values
+    0.5 µm apart differ by at most 0.5 µm and a little (|∇d| ≈ 1): no step at a refined
+    cell's face, which a contact solver would meet as a force step (sub-cells evaluated
+    exactly, at the rim's sign flip, left out)."""
+    grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=10e-6)
+    rng = np.random.default_rng(22)
+    grid.signed_distance(patch.vertices[rng.choice(len(patch.vertices), 400)]
+                         + rng.uniform(-0.5e-3, 0.5e-3, (400, 3)))
+    kinks = grid._kink_cells[:grid._n_kink, 1]
+    corner = np.stack(np.unravel_index(kinks, tuple(grid.shape)), axis=1)
+    smooth = (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)
+    step, worst, pairs = 0.5e-6, 0.0, 0
+    for c in corner[rng.permutation(len(corner))]:
+        for e in np.vstack([np.eye(3, dtype=int), -np.eye(3, dtype=int)]):
+            if grid._cell_state.ravel()[(c + e) @ grid._strides] not in smooth:
+                continue
+            a = grid.origin + (c + rng.uniform(0.3, 0.7, 3)) * grid.spacing
+            b = grid.origin + (c + e + rng.uniform(0.3, 0.7, 3)) * grid.spacing
+            line = a + np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / step) + 1)[:, None] \
+                * (b - a)
+            d, _ = grid.signed_distance(line)
+            _, _, exact = _path_of(grid, line)
+            if exact.any():
+                continue
+            worst = max(worst, float(np.abs(np.diff(d)).max() / np.linalg.norm(line[1] - line[0])))
+            pairs += 1
+        if pairs >= 40:
+            break
+    assert pairs >= 40
+    assert worst < 1.02
 
 
 def _shell_points(proximity, n, seed):
