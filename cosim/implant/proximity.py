@@ -15,8 +15,6 @@ outward-oriented mesh, and it is the right local sign near an open surface patch
 Potential pitfalls: the distance is that of the mesh, facets and all: across a facet edge the
 normal turns by the dihedral angle, and inside a mesh the closest face jumps across the medial
 surface. :func:`closest_points_naive` (all faces) is the reference the tree is tested against.
-Where the faces that can be closest are known (:meth:`MeshProximity.faces_within` of a ball
-holding the point's closest point), passing them as the candidates skips the tree.
 """
 
 from dataclasses import dataclass
@@ -26,7 +24,6 @@ import igl
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from cosim.core.arrays import readonly
 
@@ -163,43 +160,6 @@ class MeshProximity:
         _, face, _ = self._tree.squared_distance(self.vertices, self.faces, p)
         return face
 
-    @cached_property
-    def _face_spheres(self) -> tuple[cKDTree, float]:
-        """Tree over the face centroids and the largest distance of a vertex from its face's
-        centroid [m] (every face lies in the ball of that radius about its centroid)."""
-        p = self.vertices[self.faces]
-        centroid = p.mean(axis=1)
-        reach = float(np.linalg.norm(p - centroid[:, None], axis=2).max())
-        return cKDTree(centroid), reach
-
-    def faces_within(self, centres: ArrayLike, radii: ArrayLike
-                     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Every face whose distance from centre i is at most ``radii[i]``, exactly: the faces
-        of the centroid balls that reach the sphere (k-d tree), kept where the closest point
-        on the triangle is within the radius.
-
-        Parameters
-        ----------
-        centres : (m, 3) [m]; radii : (m,) [m].
-
-        Returns
-        -------
-        start : (m + 1,) offsets into ``faces`` of each centre's faces; faces : their indices,
-        ascending per centre.
-        """
-        c = np.asarray(centres, dtype=float).reshape(-1, 3)
-        r = np.asarray(radii, dtype=float).reshape(-1)
-        tree, reach = self._face_spheres
-        balls = tree.query_ball_point(c, r + reach, return_sorted=True)
-        count = np.array([len(b) for b in balls], dtype=np.int64)
-        face = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls] + [
-            np.zeros(0, dtype=np.int64)])
-        owner = np.repeat(np.arange(len(c)), count)
-        tri = self.vertices[self.faces[face]]
-        q, _ = closest_on_triangles(c[owner], tri[:, 0], tri[:, 1], tri[:, 2])
-        keep = np.einsum("ij,ij->i", q - c[owner], q - c[owner]) <= r[owner] ** 2
-        return np.r_[0, np.cumsum(np.bincount(owner[keep], minlength=len(c)))], face[keep]
-
     def closest(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
                 ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Closest mesh points, distances, signs and faces.
@@ -209,7 +169,7 @@ class MeshProximity:
         points : (n, 3) [m].
         candidates : (n, c) faces examined per point (a face may repeat); default the
             closest face of :meth:`closest_faces`. Exact when they include every face that can
-            be closest (e.g. from :meth:`faces_within`).
+            be closest.
 
         Returns
         -------

@@ -20,7 +20,7 @@ from cosim.implant.distance_grid import (
     signed_distance_naive,
 )
 from cosim.implant.mesh_femur import MeshFemur
-from cosim.implant.proximity import MeshProximity, closest_on_triangles
+from cosim.implant.proximity import MeshProximity
 
 TOL = 5e-6  # [m] the grid's accuracy target inside the band
 
@@ -236,21 +236,6 @@ def test_cad_femur_grid_within_its_tolerance_in_the_band(shared_file, name, tole
     band = np.abs(exact) <= grid.band
     assert band.sum() > 0.8 * n
     assert np.abs(d - exact)[band].max() < bound
-
-
-def test_faces_within_is_the_brute_force_selection(femur):
-    """``faces_within`` gives, per centre, exactly the faces whose closest point is within the
-    radius, ascending: the brute-force selection over every face."""
-    rng = np.random.default_rng(7)
-    centres = _near_points(femur, 40, 3e-3, seed=7)
-    radii = rng.uniform(0.2e-3, 3e-3, 40)
-    start, faces = femur.faces_within(centres, radii)
-    tri = femur.vertices[femur.faces]
-    for i, (c, r) in enumerate(zip(centres, radii, strict=True)):
-        q, _ = closest_on_triangles(c, tri[:, 0], tri[:, 1], tri[:, 2])
-        inside = np.flatnonzero(np.linalg.norm(q - c, axis=1) <= r)
-        assert np.array_equal(faces[start[i]:start[i + 1]], inside)
-    assert (np.diff(start) == 0).any() and np.diff(start).max() > 20  # none and many
 
 
 def _path_of(grid, p):
