@@ -116,8 +116,9 @@ def read_mesh(path: str | Path, units: LengthUnit | str = LengthUnit.M,
 
     Returns
     -------
-    vertices : (n, 3) merged vertices [m]; faces : (m, 3), zero-area and repeated-index faces
-    removed (with a :class:`MeshFileWarning`).
+    vertices : (n, 3) merged vertices [m]; faces : (m, 3), zero-area and repeated-index faces,
+    second copies of a face and two-sided flaps (a face and its reverse) removed (with a
+    :class:`MeshFileWarning`).
 
     Raises
     ------
@@ -157,11 +158,18 @@ def read_mesh(path: str | Path, units: LengthUnit | str = LengthUnit.M,
     degenerate = repeated | (area <= (extent * 1e-9) ** 2)
     if degenerate.all():
         raise MeshError("every triangle is degenerate (zero area)", source)
+    doubled = _doubled_faces(faces) & ~degenerate
     if degenerate.any():
         warnings.warn(f"{source}: removed {int(degenerate.sum())} degenerate (zero-area) "
                       f"triangles, e.g. face {int(np.flatnonzero(degenerate)[0])}",
                       MeshFileWarning, stacklevel=2)
-        faces = faces[~degenerate]
+    if doubled.any():
+        warnings.warn(f"{source}: removed {int(doubled.sum())} triangles that repeat the "
+                      f"vertices of another (a second copy, or a pair of opposite windings "
+                      f"that bounds nothing), e.g. face {int(np.flatnonzero(doubled)[0])}",
+                      MeshFileWarning, stacklevel=2)
+    if degenerate.any() or doubled.any():
+        faces = faces[~(degenerate | doubled)]
         used = np.unique(faces)
         remap = np.full(len(vertices), -1)
         remap[used] = np.arange(len(used))
@@ -169,6 +177,32 @@ def read_mesh(path: str | Path, units: LengthUnit | str = LengthUnit.M,
     if side is Side.LEFT:
         vertices, faces = mirror_z(vertices), faces[:, ::-1].copy()
     return vertices, faces
+
+
+def _doubled_faces(faces: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(m,) faces to drop among those on the same three vertices: every later copy of a face
+    with the first one's winding, and both members of a pair of opposite windings (a
+    two-sided flap: its edges' pseudo-normals cancel, so the sign of the distance near it is
+    undefined)."""
+    key = np.sort(faces, axis=1)
+    _, group, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    group = group.ravel()
+    drop = np.zeros(len(faces), dtype=bool)
+    for g in np.flatnonzero(count > 1):
+        members = np.flatnonzero(group == g)
+        # the winding as the parity of the permutation that sorts the vertices
+        even = np.array([_even(faces[i]) for i in members])
+        if even.any() and not even.all():  # opposite windings: no side is the outside
+            drop[members] = True
+        else:
+            drop[members[1:]] = True
+    return drop
+
+
+def _even(face: NDArray[np.int64]) -> bool:
+    """Whether the cyclic order of the three vertex indices is that of the sorted indices."""
+    a, b, c = (int(i) for i in face)
+    return (a < b < c) or (b < c < a) or (c < a < b)
 
 
 def _closed_insert_mesh(vertices: NDArray, faces: NDArray, source: str

@@ -198,6 +198,30 @@ def test_degenerate_triangles_are_removed_with_a_warning(tmp_path, parametric):
     assert len(ff) == len(ins.faces)
 
 
+def test_repeated_triangles_and_two_sided_flaps_are_removed(tmp_path):
+    """A closed box with a second copy of one face and a two-sided flap (a triangle and its
+    reverse hung on one edge) reads back as the box: the copy and both flap faces go, with a
+    warning, and a point just above the flap's edge is outside (the flap's edge pseudo-normals
+    cancelled, which left its sign to chance)."""
+    box = trimesh.creation.box(extents=(0.02, 0.01, 0.03))
+    v, f = merge_vertices(box.vertices, box.faces)
+    top = int(np.argmax(v[:, 1] + v[:, 0] + v[:, 2]))  # a corner on the +x +y +z side
+    a, b = top, int(np.flatnonzero((np.abs(v - v[top]) < 1e-12).sum(axis=1) == 2)[0])
+    tip = len(v)
+    flap = [[a, b, tip], [b, a, tip]]
+    v2 = np.r_[v, [v[a] + [0.005, 0.005, 0.0]]]
+    f2 = np.r_[f, f[:1], flap]
+    path = tmp_path / "flap.obj"
+    trimesh.Trimesh(v2, f2, process=False).export(path)
+    with pytest.warns(MeshFileWarning, match="repeat the vertices"):
+        vv, ff = read_mesh(path)
+    assert len(ff) == len(f) and len(vv) == len(v)
+    prox = MeshProximity(vv, ff)
+    edge = 0.5 * (v[a] + v[b]) + 1e-4 * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    d, _ = prox.signed_distance(edge[None])
+    assert d[0] > 0
+
+
 # --- the Grand Challenge implants (skip without the reference data) -------------------------
 JW = "kneeloads/JW/implant/"
 
