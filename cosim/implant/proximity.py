@@ -127,6 +127,12 @@ class MeshProximity:
         n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
 
+    def __getstate__(self) -> dict:
+        """The instance without its AABB tree (not picklable; rebuilt on first use)."""
+        state = self.__dict__.copy()
+        state.pop("_tree", None)
+        return state
+
     @cached_property
     def _tree(self) -> igl.AABB:
         """libigl's bounding-box tree over the faces (built on first use)."""

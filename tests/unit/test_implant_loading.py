@@ -109,6 +109,23 @@ def test_proximity_is_the_brute_force_distance_near_and_far(files):
     np.testing.assert_allclose(closest, naive_closest, atol=1e-9)
 
 
+def test_a_queried_mesh_femur_pickles_and_deep_copies(files):
+    """A femur that has answered queries (its AABB tree and grid built) survives pickle and
+    deepcopy (a sweep's worker may receive one) and gives the same distances after."""
+    import copy
+    import pickle
+
+    fv, ff = read_mesh(files / "femur.stl", units="mm")
+    femur = MeshFemur(fv, ff, grid_spacing=0.5e-3)
+    pts = fv[::97] + 2e-4
+    d, n = femur.signed_distance(pts)
+    for twin in (pickle.loads(pickle.dumps(femur)), copy.deepcopy(femur)):
+        d2, n2 = twin.signed_distance(pts)
+        assert np.array_equal(d, d2) and np.array_equal(n, n2)
+        assert np.array_equal(twin.proximity.signed_distance(pts)[0],
+                              femur.proximity.signed_distance(pts)[0])
+
+
 def test_proximity_signs_inside_and_outside_a_closed_box():
     box = trimesh.creation.box(extents=(0.02, 0.01, 0.03))
     v, f = merge_vertices(box.vertices, box.faces)
