@@ -21,7 +21,12 @@ about 20 N m/rad IE), and an LM step on all of them creeps along the curved vall
 two stay balanced (50-140 iterations on CAD inserts, some frames never converged). So they are
 eliminated: for every trial of the other free DOFs, a Newton solve on superior and adduction
 alone balances them, starting from the valley's tangent, and the LM works on the others with the
-Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks`` of the Jacobian. A frame that this does not
+Schur complement ``J_ss - J_sk J_kk⁻¹ J_ks`` of the Jacobian. On flat (cylindrical)
+compartment floors at a light load the medial-lateral place is nearly neutral between the
+eminence's walls: the scaled Jacobian has a near-null direction whose residual part already
+meets the tolerance, and the LM leaves it out of the step (``LevenbergMarquardt.
+truncate_tolerated``) instead of a step of many caps along it that the cap would shrink
+together with the rest. A frame that this does not
 converge (on a worn insert, the femur on the ramp of a wear groove, where ``|r|²`` has a false
 minimum) goes on with a Newton descent of the potential energy with medial-lateral translation
 eliminated too (``_energy_descent``), then, if still needed, the LM on all free DOFs from the
@@ -95,7 +100,7 @@ _MIN_RADIUS = 1e-3  # the energy descent gives up below this trust radius [step 
 # the damping schedule of the pose solve; the stall test lets the caller re-approach a frame
 _LM = LevenbergMarquardt(damping=1e-3, damping_decrease=3.0, damping_min=1e-9,
                          damping_max=1e16, max_trials=30, floor_relative=1e-7, stall_window=10,
-                         push_unresisted=True, rejected_step_fraction=0.5)
+                         push_unresisted=True, rejected_step_fraction=0.5, truncate_tolerated=True)
 
 
 class FrameStatus(Enum):

@@ -63,6 +63,17 @@ class LevenbergMarquardt:
         so pushed DOFs excepted: ``push_unresisted`` still steps them by a whole cap); None
         (default): one raise. Where a small ``lam`` barely shortens the Gauss-Newton step, or
         the cap clips it, a single raise repeats nearly the rejected step.
+    truncate_tolerated : leave out of the step every singular direction ``(u_k, σ_k, v_k)`` of
+        ``J_s`` whose residual part is within the tolerance, ``|u_k · r_s| <= 1``, but whose
+        Gauss-Newton step is over a cap, ``|u_k · r_s| > σ_k`` (the step is the damped one for
+        the other directions only; default False). A near-null direction
+        (a DOF that the others balance almost without stiffness, e.g. the medial-lateral
+        translation of a light-load knee) otherwise takes a step of many caps for a residual
+        that already meets the tolerance, and the cap, which shrinks the step as a whole,
+        shrinks the needed parts with it. The step is the damped one restricted to the span of
+        the other ``v_k`` (with Marquardt's diagonal, damping alone would couple a near-null
+        direction back in). The linear prediction after it meets the tolerance in the
+        left-out directions (``|u_k · r_s| <= 1``).
     """
 
     max_iterations: int = 100
@@ -78,6 +89,7 @@ class LevenbergMarquardt:
     stall_window: int = 0
     push_unresisted: bool = False
     rejected_step_fraction: float | None = None
+    truncate_tolerated: bool = False
 
     def __post_init__(self):
         for name in ("damping", "damping_min", "damping_max", "damping_stop"):
@@ -113,11 +125,27 @@ class LeastSquaresResult:
     converged: bool
 
 
-def _damped_step(a: Array, g: Array, diag: Array, floor: float, lam: float, cap: Array
-                 ) -> tuple[Array, float]:
-    """The step ``cap * solve(a + diag(lam diag + floor), -g)`` and its largest ``|dx_j| / c_j``."""
-    step = cap * np.linalg.solve(a + np.diag(lam * diag + floor), -g)
+def _damped_step(a: Array, g: Array, diag: Array, floor: float, lam: float, cap: Array,
+                 basis: Array | None = None) -> tuple[Array, float]:
+    """The step ``cap * solve(a + diag(lam diag + floor), -g)``, or with a ``basis`` (n, m) the
+    step ``cap * B y`` with ``(B^T (a + diag(lam diag + floor)) B) y = -B^T g``, and its largest
+    ``|dx_j| / c_j``."""
+    m = a + np.diag(lam * diag + floor)
+    if basis is None:
+        step = cap * np.linalg.solve(m, -g)
+    else:
+        step = cap * (basis @ np.linalg.solve(basis.T @ m @ basis, -basis.T @ g))
     return step, float(np.max(np.abs(step) / cap))
+
+
+def _trusted_basis(js: Array, rs: Array) -> Array | None:
+    """The right singular vectors ``v_k`` of ``J_s`` (columns) save those with
+    ``σ_k < |u_k · r_s| <= 1`` (see ``LevenbergMarquardt.truncate_tolerated``); None when none
+    is left out (or all would be)."""
+    u, sv, vt = np.linalg.svd(js)
+    part = u.T @ rs
+    drop = (np.abs(part) <= 1.0) & (np.abs(part) > sv)
+    return vt[~drop].T if drop.any() and not drop.all() else None
 
 
 def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
@@ -165,6 +193,7 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
         its += 1
         js = jac * (cap / tol[:, None])
         a, g = js.T @ js, js.T @ rs
+        basis = _trusted_basis(js, rs) if o.truncate_tolerated else None
         diag = np.diag(a).copy()
         floor = o.floor_relative * max(diag.max(), 1e-300) + o.floor_absolute
         push = ((diag < 1e-14 * diag.max()) & (np.abs(rs) > 1.0) if o.push_unresisted
@@ -173,7 +202,7 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
         for _ in range(o.max_trials):
             if lam >= o.damping_stop:
                 break
-            step, ratio = _damped_step(a, g, diag, floor, lam, cap)
+            step, ratio = _damped_step(a, g, diag, floor, lam, cap, basis)
             if ratio > 1.0:
                 step /= ratio
             step[push] = np.sign(rs[push]) * cap[push]
@@ -192,7 +221,7 @@ def levenberg_marquardt(evaluate: Callable[[Array], tuple[Array, Any]],
             if o.rejected_step_fraction is not None:
                 limit = o.rejected_step_fraction * min(ratio, 1.0)
                 while lam < min(o.damping_max, o.damping_stop) and _damped_step(
-                        a, g, diag, floor, lam, cap)[1] > limit:
+                        a, g, diag, floor, lam, cap, basis)[1] > limit:
                     lam = min(lam * o.damping_increase, o.damping_max)
         if accepted:
             if np.max(np.abs(rs_t)) > 1.0:

@@ -138,3 +138,70 @@ def test_a_secant_update_converges_with_fewer_jacobians():
     bound = np.abs(np.linalg.inv(jacobian(X_STAR, None, None))) @ TOL
     assert np.all(np.abs(out.x - X_STAR) <= bound)
     assert calls["exact"] < n_exact
+
+
+# A translation free on a plateau between two walls, as the femur's medial-lateral place on
+# flat (cylindrical) compartment floors between the eminence's flanks, coupled to a rotation:
+# in tolerances and caps, r_1 = 40 (z_1 - 0.5) + 0.5 z_2 and r_2 = f + 0.02 z_2 + 1e3 (|z_2| -
+# 0.1)+ sign(z_2), with z = x / cap, r_s = r / tol. On the plateau the Jacobian's near-null
+# direction (σ ≈ 0.02, along z_2) carries the residual part f.
+PLATEAU_TOL = np.array([5e-3, 0.5])  # [N m, N]
+PLATEAU_CAP = np.array([0.035, 1e-3])  # [rad, m]
+
+
+def _plateau(offset):
+    def evaluate(x):
+        z = x / PLATEAU_CAP
+        wall = np.sign(z[1]) * max(abs(z[1]) - 0.1, 0.0)
+        rs = np.array([40.0 * (z[0] - 0.5) + 0.5 * z[1], offset + 0.02 * z[1] + 1e3 * wall])
+        return rs * PLATEAU_TOL, None
+
+    def jacobian(x, r, value):
+        z = x / PLATEAU_CAP
+        wall = 1e3 if abs(z[1]) > 0.1 else 0.0
+        return np.array([[40.0, 0.5], [0.0, 0.02 + wall]]) * PLATEAU_TOL[:, None] / PLATEAU_CAP
+
+    return evaluate, jacobian
+
+
+def _counted(evaluate):
+    calls = []
+
+    def counted(x):
+        calls.append(1)
+        return evaluate(x)
+
+    return counted, calls
+
+
+def test_a_tolerated_near_null_direction_is_left_out_of_the_step():
+    """Plateau problem with f = -0.6 (within the tolerance): the Gauss-Newton step puts 30 caps
+    on the plateau's translation, and the cap, shrinking the step as a whole, leaves 1/30 of the
+    rotation's half cap, while the translation lands on a wall. Left out, the rotation takes
+    its whole step: converged in one iteration on the plateau, the translation barely moved,
+    where the full step needs over five times the evaluations."""
+    evaluate, jacobian = _plateau(-0.6)
+    options = LevenbergMarquardt(rejected_step_fraction=0.5, truncate_tolerated=True)
+    counted, calls = _counted(evaluate)
+    out = levenberg_marquardt(counted, jacobian, np.zeros(2), PLATEAU_TOL, PLATEAU_CAP, options)
+    assert out.converged and np.all(np.abs(out.residual) <= PLATEAU_TOL)
+    assert out.iterations == 1 and len(calls) <= 2
+    assert abs(out.x[1]) < 0.02 * PLATEAU_CAP[1]  # on the plateau (its walls at 0.1 cap)
+    counted, full = _counted(evaluate)
+    levenberg_marquardt(counted, jacobian, np.zeros(2), PLATEAU_TOL, PLATEAU_CAP,
+                        LevenbergMarquardt(rejected_step_fraction=0.5))
+    assert len(full) > 5 * len(calls)
+
+
+def test_a_near_null_direction_beyond_the_tolerance_is_kept():
+    """Plateau problem with f = -1.5: the translation must reach the wall; no direction's
+    residual part is within the tolerance while it is on the plateau, so the solve is the same
+    with and without ``truncate_tolerated``, bit for bit."""
+    evaluate, jacobian = _plateau(-1.5)
+    runs = [levenberg_marquardt(evaluate, jacobian, np.zeros(2), PLATEAU_TOL, PLATEAU_CAP,
+                                LevenbergMarquardt(rejected_step_fraction=0.5,
+                                                   truncate_tolerated=truncate))
+            for truncate in (False, True)]
+    assert runs[1].converged and runs[1].x[1] > 0.1 * PLATEAU_CAP[1]
+    np.testing.assert_array_equal(runs[0].x, runs[1].x)
+    assert runs[0].iterations == runs[1].iterations
