@@ -63,17 +63,15 @@ class LevenbergMarquardt:
         so pushed DOFs excepted: ``push_unresisted`` still steps them by a whole cap); None
         (default): one raise. Where a small ``lam`` barely shortens the Gauss-Newton step, or
         the cap clips it, a single raise repeats nearly the rejected step.
-    truncate_tolerated : leave out of the step every singular direction ``(u_k, σ_k, v_k)`` of
-        ``J_s`` whose residual part is within the tolerance, ``|u_k · r_s| <= 1``, but whose
-        Gauss-Newton step is over a cap, ``|u_k · r_s| > σ_k`` (the step is the damped one for
-        the other directions only; default False). A near-null direction
-        (a DOF that the others balance almost without stiffness, e.g. the medial-lateral
-        translation of a light-load knee) otherwise takes a step of many caps for a residual
-        that already meets the tolerance, and the cap, which shrinks the step as a whole,
-        shrinks the needed parts with it. The step is the damped one restricted to the span of
-        the other ``v_k`` (with Marquardt's diagonal, damping alone would couple a near-null
-        direction back in). The linear prediction after it meets the tolerance in the
-        left-out directions (``|u_k · r_s| <= 1``).
+    truncate_tolerated : restrict the step to the span of the right singular vectors ``v_k``
+        of ``J_s`` save those whose residual part is within the tolerance, ``|u_k · r_s| <=
+        1``, but whose Gauss-Newton step is over a cap, ``|u_k · r_s| > σ_k`` (default False).
+        Along a near-null direction (a DOF that the others balance almost without stiffness,
+        e.g. the medial-lateral place of a light-load knee on flat floors) the step would be
+        many caps for a residual that already meets the tolerance, and the cap, which shrinks
+        the step as a whole, would shrink the needed parts with it; with Marquardt's diagonal,
+        damping alone couples such a direction back in. The linear prediction after the step
+        still meets the tolerance along the left-out directions.
     """
 
     max_iterations: int = 100
