@@ -63,7 +63,10 @@ smooth cell holds it. So C vanishes on every face where a kink cell meets a smoo
 kink cells sample their shared face at the same sub-nodes with the same values: the field is
 continuous everywhere (no step at a refined cell's face, which a contact solver would meet as
 a force step), C1 inside cells and sub-cells. A kink cell's 26 neighbours are classified before
-its sub-nodes are filled, so the values do not depend on the order of the queries. Its SUB³
+its sub-nodes are filled, so the values do not depend on the order of the queries. The
+sub-nodes lie on one global lattice of spacing h / SUB, stored in pages of PAGE³ allocated when
+a sub-cell first needs one of their sub-nodes: neighbouring kink cells share the sub-nodes of
+their common faces and stencil halos, each evaluated once. Its SUB³
 sub-cells are classified as they are reached, by the same test on the exact normals of their
 64 sub-nodes with ``max_sub_kink`` (the tolerance at spacing h / SUB, at most
 ``MAX_SUB_KINK``); in a smooth sub-cell T, re-expanded in the sub-cell's offsets, and C are
@@ -76,8 +79,8 @@ their sub-nodes; following the facets closely also makes a pose solve meet their
 force (docs/implants.md measures both). Several kinks within one stencil add their errors.
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
-(tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell about 30 kB (its
-sub-nodes' block) plus 512 bytes per smooth sub-cell.
+(tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
+sub-cells' slots) once queried, a page of sub-nodes 960 bytes, a smooth sub-cell 512 bytes.
 """
 
 from math import comb
@@ -96,8 +99,8 @@ MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp e
 BLOCK = 4
 COARSE = 4  # the far-field level has every COARSE-th node
 SUB = 8  # a kink cell in the band is refined SUB times per axis
-_SUB_SIDE = SUB + 3  # sub-nodes per axis of a kink cell's block, -1 .. SUB + 1
-_SUB_STRIDES = np.array([_SUB_SIDE * _SUB_SIDE, _SUB_SIDE, 1])
+PAGE = 4  # sub-nodes are stored in pages of PAGE³ on the global sub-grid, allocated when used
+_PAGE_STRIDES = np.array([PAGE * PAGE, PAGE, 1])
 _STENCIL = np.arange(-1, 3)
 _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
@@ -196,16 +199,22 @@ class DistanceGrid:
         self._n_coef = 0
         self._kink_cells = np.empty((0, 3), dtype=np.int64)
         self._n_kink = 0
-        # per sub-grid (its row; the kink cell's row in _sub_owner): the correction (exact -
-        # grid interpolant, or 0) and the exact normals of its block of sub-nodes (spacing
-        # h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not classified,
-        # -1 a kink, else 1 + its row in _coef
+        # per sub-grid (its row; the kink cell's row in _sub_owner): per sub-cell 0 not
+        # classified, -1 a kink, else 1 + its row in _coef
         self._sub_owner = np.empty(0, dtype=np.int64)
         self._n_sub = 0
-        self._sub_values = np.empty((0, _SUB_SIDE**3))
-        self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float16)  # for the test
-        self._sub_filled = np.empty((0, _SUB_SIDE**3), dtype=bool)
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
+        # the sub-nodes (spacing h / SUB, one global lattice shared by all kink cells, filled
+        # as sub-cells are classified): per page of PAGE³ of them, 1 + its row (0 before its
+        # first sub-node is needed), and per row the corrections (exact - grid interpolant, or
+        # 0), the exact normals (for the kink test) and which are filled
+        self._page = np.zeros(tuple(self.shape * (SUB // PAGE)), dtype=np.int32)
+        self._page_strides = np.array([self._page.shape[1] * self._page.shape[2],
+                                       self._page.shape[2], 1])
+        self._n_pages = 0
+        self._sub_values = np.empty((0, PAGE**3))
+        self._sub_normals = np.empty((0, PAGE**3, 3), dtype=np.float16)
+        self._sub_filled = np.empty((0, PAGE**3), dtype=bool)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -378,14 +387,28 @@ class DistanceGrid:
             slot = self._sub_slot.ravel()[key]
         return slot - 1, u - sub, slot > 0
 
+    def _sub_nodes(self, index: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Rows of ``_sub_values.ravel()`` of the sub-nodes at (..., 3) global sub-grid
+        indices, allocating the pages not used before (their sub-nodes not filled)."""
+        page = (index // PAGE) @ self._page_strides
+        row = self._page.ravel()[page]
+        if (row == 0).any():
+            new = np.unique(page[row == 0])
+            end = self._n_pages + len(new)
+            for name in ("_sub_values", "_sub_normals", "_sub_filled"):
+                setattr(self, name, _grown(getattr(self, name), self._n_pages, end, least=256))
+            self._page.ravel()[new] = np.arange(self._n_pages + 1, end + 1)
+            self._n_pages = end
+            row = self._page.ravel()[page]
+        return (row.astype(np.int64) - 1) * PAGE**3 + (index % PAGE) @ _PAGE_STRIDES
+
     def _add_sub_grids(self, rows: NDArray[np.int64]) -> None:
         """Room for the sub-grids of the kink cells ``rows``, once their 26 neighbours are
         classified (their states decide the corrections of the sub-nodes they share)."""
         corner = np.stack(np.unravel_index(self._kink_cells[rows, 1], tuple(self.shape)), 1)
         self._classify((corner[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
         end = self._n_sub + len(rows)
-        for name in ("_sub_values", "_sub_normals", "_sub_filled", "_sub_slot"):
-            setattr(self, name, _grown(getattr(self, name), self._n_sub, end, least=64))
+        self._sub_slot = _grown(self._sub_slot, self._n_sub, end, least=64)
         self._sub_owner = _grown(self._sub_owner, self._n_sub, end)
         self._sub_owner[self._n_sub:end] = rows
         self._kink_cells[rows, 2] = np.arange(self._n_sub, end)
@@ -413,15 +436,14 @@ class DistanceGrid:
         gets the same value), apply the kink test to the exact normals, and store the
         coefficients of the smooth ones' corrections."""
         row, sub = np.divmod(keys, SUB**3)
-        local = _SUB_CELLS[sub][:, None, :] + _OFFSETS[None] + 1  # (m, 64, 3) in the block
-        node = row[:, None] * _SUB_SIDE**3 + local @ _SUB_STRIDES  # into _sub_values.ravel()
-        need = np.unique(node[~self._sub_filled.ravel()[node]])
+        corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[row], 1],
+                                           tuple(self.shape)), 1)
+        index = (corner * SUB + _SUB_CELLS[sub])[:, None, :] + _OFFSETS[None]  # (m, 64, 3)
+        node = self._sub_nodes(index)  # into _sub_values.ravel()
+        empty = ~self._sub_filled.ravel()[node]
+        need, first = np.unique(node[empty], return_index=True)
         if len(need):
-            r, b = np.divmod(need, _SUB_SIDE**3)
-            corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[r], 1],
-                                               tuple(self.shape)), 1)
-            block = np.stack(np.unravel_index(b, (_SUB_SIDE,) * 3), 1)
-            index = corner * SUB + block - 1  # on the sub-grid: one value per point
+            index = index[empty][first]  # on the sub-grid: one value per point
             d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
             self._sub_values.ravel()[need] = self._corrections(index, d)
             self._sub_normals.reshape(-1, 3)[need] = n
