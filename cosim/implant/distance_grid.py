@@ -133,22 +133,25 @@ def _catmull_rom(v: Array, axis: int) -> Array:
                                  0.5 * (d - a) + 1.5 * (b - c)]), 0, axis)
 
 
-def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
-    """Value (n,) and gradient (n, 3) [per grid unit] of ``Σ a_ijk x^i y^j z^k`` at the (n, 3)
-    cell offsets t = (x, y, z), by Horner's rule; ``coef`` (64, n) holds a_ijk in row
-    ``16 k + 4 j + i`` (one point per column: long contiguous rows for the vector arithmetic)."""
+def _tricubic(coef: Array, t: Array, gradient: bool = True) -> tuple[Array, Array | None]:
+    """Value (n,) and gradient (n, 3) [per grid unit; None unless ``gradient``] of
+    ``Σ a_ijk x^i y^j z^k`` at the (n, 3) cell offsets t = (x, y, z), by Horner's rule;
+    ``coef`` (64, n) holds a_ijk in row ``16 k + 4 j + i`` (one point per column: long
+    contiguous rows for the vector arithmetic)."""
     x, y, z = t[:, 0], t[:, 1], t[:, 2]
     c0, c1, c2, c3 = coef[:16], coef[16:32], coef[32:48], coef[48:]
     az = c0 + z * (c1 + z * (c2 + z * c3))  # (16, n) over (j, i)
-    adz = c1 + z * (2.0 * c2 + 3.0 * z * c3)
     b0, b1, b2, b3 = az[:4], az[4:8], az[8:12], az[12:]
     ayz = b0 + y * (b1 + y * (b2 + y * b3))  # (4, n) over i
-    ady = b1 + y * (2.0 * b2 + 3.0 * y * b3)
-    adz = adz[:4] + y * (adz[4:8] + y * (adz[8:12] + y * adz[12:]))
 
     def along_x(a):
         return a[0] + x * (a[1] + x * (a[2] + x * a[3]))
 
+    if not gradient:
+        return along_x(ayz), None
+    adz = c1 + z * (2.0 * c2 + 3.0 * z * c3)
+    ady = b1 + y * (2.0 * b2 + 3.0 * y * b3)
+    adz = adz[:4] + y * (adz[4:8] + y * (adz[8:12] + y * adz[12:]))
     gx = ayz[1] + x * (2.0 * ayz[2] + 3.0 * x * ayz[3])
     return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
 
@@ -314,10 +317,22 @@ class DistanceGrid:
             state = self._cell_state.ravel()[flat]
         return (state == _SMOOTH) | (state == _SMOOTH_BAND) | (state == _SMOOTH_NEAR)
 
+    def _grow(self, name: str, end: int, least: int = 4096) -> None:
+        """Room for ``end`` rows in the array attribute ``name`` (zero beyond the rows in
+        use): grown in place to at least 5/4 of its length (and ``least`` rows), so that the
+        allocator remaps its pages (no copy, no second array at the peak); numpy refuses,
+        rather than leaving a dangling view, if a view of it is alive."""
+        a = self.__dict__.pop(name)
+        try:
+            if end > len(a):
+                a.resize((max(end, len(a) + len(a) // 4, least), *a.shape[1:]))
+        finally:
+            setattr(self, name, a)
+
     def _append_coef(self, coef: Array) -> NDArray[np.int64]:
         """Append (m, 64) tricubic coefficients to ``_coef``; their rows + 1."""
         end = self._n_coef + len(coef)
-        self._coef = _grown(self._coef, self._n_coef, end)
+        self._grow("_coef", end)
         self._coef[self._n_coef:end] = coef
         rows = np.arange(self._n_coef + 1, end + 1)
         self._n_coef = end
@@ -327,7 +342,7 @@ class DistanceGrid:
         """Give each of the m kink cells (flat lower-corner node indices) a row: its
         coefficients' row in ``_coef`` (its sub-grid comes with its first query there)."""
         end = self._n_kink + len(cells)
-        self._kink_cells = _grown(self._kink_cells, self._n_kink, end)
+        self._grow("_kink_cells", end)
         self._kink_cells[self._n_kink:end] = np.stack(
             [coef_rows, cells, np.full(len(cells), -1)], axis=1)
         self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
@@ -346,24 +361,28 @@ class DistanceGrid:
             self._smooth(np.unique(flat[new]))
         return flat
 
+    def _is_kink(self, cell: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(n,) whether each of the (n, 3) cells is a kink cell of the grid."""
+        valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
+        return valid & ((state == _KINK) | (state == _KINK_BAND))
+
     def _corrections(self, index: NDArray[np.int64], exact: Array) -> Array:
         """The correction of sub-nodes (n, 3) sub-grid indices (spacing h / SUB) with exact
         distances ``exact``: ``exact - T`` (T the grid's interpolant, continuous across cells)
         where every cell that holds the sub-node (1 to 8, on their faces) is a kink cell, else
         0, so that the corrected field is continuous where a kink cell meets a smooth one."""
         lo, hi = (index + SUB - 1) // SUB - 1, index // SUB  # the cells holding it, per axis
-        everywhere = np.ones(len(index), dtype=bool)
-        for pick in _CORNERS:
-            cell = np.where(pick == 1, hi, lo)
-            valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
-            state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
-            everywhere &= valid & ((state == _KINK) | (state == _KINK_BAND))
+        everywhere = self._is_kink(hi)
+        face = np.flatnonzero(everywhere & np.any(lo != hi, axis=1))  # other cells hold these
+        for pick in _CORNERS[:-1]:  # the last is hi
+            everywhere[face] &= self._is_kink(np.where(pick == 1, hi[face], lo[face]))
         out = np.zeros(len(index))
         i = np.flatnonzero(everywhere)
         if len(i):
             flat = hi[i] @ self._strides
             coarse, _ = self._raw_rows(self._kink_cells[self._slot.ravel()[flat] - 1, 0],
-                                       (index[i] - hi[i] * SUB) / SUB)
+                                       (index[i] - hi[i] * SUB) / SUB, gradient=False)
             out[i] = exact[i] - coarse
         return out
 
@@ -396,7 +415,7 @@ class DistanceGrid:
             new = np.unique(page[row == 0])
             end = self._n_pages + len(new)
             for name in ("_sub_values", "_sub_normals", "_sub_filled"):
-                setattr(self, name, _grown(getattr(self, name), self._n_pages, end, least=256))
+                self._grow(name, end, least=256)
             self._page.ravel()[new] = np.arange(self._n_pages + 1, end + 1)
             self._n_pages = end
             row = self._page.ravel()[page]
@@ -408,8 +427,8 @@ class DistanceGrid:
         corner = np.stack(np.unravel_index(self._kink_cells[rows, 1], tuple(self.shape)), 1)
         self._classify((corner[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
         end = self._n_sub + len(rows)
-        self._sub_slot = _grown(self._sub_slot, self._n_sub, end, least=64)
-        self._sub_owner = _grown(self._sub_owner, self._n_sub, end)
+        self._grow("_sub_slot", end, least=64)
+        self._grow("_sub_owner", end)
         self._sub_owner[self._n_sub:end] = rows
         self._kink_cells[rows, 2] = np.arange(self._n_sub, end)
         self._n_sub = end
@@ -623,10 +642,12 @@ class DistanceGrid:
         gradient."""
         return self._interpolate_rows(self._slot.ravel()[flat] - 1, t)
 
-    def _raw_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
-        """Value and gradient [per unit of the offsets] of the tricubic polynomials in ``rows``
-        of ``_coef`` (of cells or sub-cells) at the (n, 3) offsets t in them."""
-        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
+    def _raw_rows(self, rows: NDArray[np.int64], t: Array, gradient: bool = True
+                  ) -> tuple[Array, Array | None]:
+        """Value and gradient [per unit of the offsets; None unless ``gradient``] of the
+        tricubic polynomials in ``rows`` of ``_coef`` (of cells or sub-cells) at the (n, 3)
+        offsets t in them."""
+        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t, gradient)
 
     def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of
@@ -634,16 +655,6 @@ class DistanceGrid:
         d, grad = self._raw_rows(rows, t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
-
-
-def _grown(a: NDArray, used: int, end: int, least: int = 4096) -> NDArray:
-    """``a`` (rows ``:used`` in use) with room for ``end`` rows: itself, or a copy of at least
-    twice its length (and ``least`` rows), zero beyond ``used``."""
-    if end <= len(a):
-        return a
-    grown = np.zeros((max(end, 2 * len(a), least), *a.shape[1:]), dtype=a.dtype)
-    grown[:used] = a[:used]
-    return grown
 
 
 def signed_distance_naive(exact: MeshProximity, points: ArrayLike, chunk: int = 16) -> Array:
