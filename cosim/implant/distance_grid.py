@@ -120,6 +120,7 @@ _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
                  dtype=np.int8)  # the query path of each cell state
+_LATTICE_CHUNK = 4096  # cells per evaluation of T on their sub-node lattices (16 MB)
 _MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
@@ -133,27 +134,38 @@ def _catmull_rom(v: Array, axis: int) -> Array:
                                  0.5 * (d - a) + 1.5 * (b - c)]), 0, axis)
 
 
-def _tricubic(coef: Array, t: Array, gradient: bool = True) -> tuple[Array, Array | None]:
-    """Value (n,) and gradient (n, 3) [per grid unit; None unless ``gradient``] of
-    ``Σ a_ijk x^i y^j z^k`` at the (n, 3) cell offsets t = (x, y, z), by Horner's rule;
-    ``coef`` (64, n) holds a_ijk in row ``16 k + 4 j + i`` (one point per column: long
-    contiguous rows for the vector arithmetic)."""
+def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
+    """Value (n,) and gradient (n, 3) [per grid unit] of ``Σ a_ijk x^i y^j z^k`` at the (n, 3)
+    cell offsets t = (x, y, z), by Horner's rule; ``coef`` (64, n) holds a_ijk in row
+    ``16 k + 4 j + i`` (one point per column: long contiguous rows for the vector arithmetic)."""
     x, y, z = t[:, 0], t[:, 1], t[:, 2]
     c0, c1, c2, c3 = coef[:16], coef[16:32], coef[32:48], coef[48:]
     az = c0 + z * (c1 + z * (c2 + z * c3))  # (16, n) over (j, i)
+    adz = c1 + z * (2.0 * c2 + 3.0 * z * c3)
     b0, b1, b2, b3 = az[:4], az[4:8], az[8:12], az[12:]
     ayz = b0 + y * (b1 + y * (b2 + y * b3))  # (4, n) over i
+    ady = b1 + y * (2.0 * b2 + 3.0 * y * b3)
+    adz = adz[:4] + y * (adz[4:8] + y * (adz[8:12] + y * adz[12:]))
 
     def along_x(a):
         return a[0] + x * (a[1] + x * (a[2] + x * a[3]))
 
-    if not gradient:
-        return along_x(ayz), None
-    adz = c1 + z * (2.0 * c2 + 3.0 * z * c3)
-    ady = b1 + y * (2.0 * b2 + 3.0 * y * b3)
-    adz = adz[:4] + y * (adz[4:8] + y * (adz[8:12] + y * adz[12:]))
     gx = ayz[1] + x * (2.0 * ayz[2] + 3.0 * x * ayz[3])
     return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
+
+
+def _tricubic_lattice(coef: Array) -> Array:
+    """(m, SUB, SUB, SUB) values of the m tricubic polynomials ``coef`` (m, 64) (rows as in
+    :func:`_tricubic`) at the cell offsets (a, b, c) / SUB, a, b, c = 0 .. SUB - 1: the same
+    Horner steps as :func:`_tricubic` (its values bit for bit), shared along the lattice."""
+    s = np.arange(SUB) / SUB
+    c = coef.reshape(-1, 4, 16, 1)  # (m, power of z, 4 j + i, 1)
+    az = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))  # (m, 16, z)
+    b = az.reshape(-1, 4, 4, 1, SUB)  # (m, j, i, 1, z)
+    y = s[:, None]
+    ayz = (b[:, 0] + y * (b[:, 1] + y * (b[:, 2] + y * b[:, 3])))[:, :, None]  # (m, i, 1, y, z)
+    x = s[:, None, None]
+    return ayz[:, 0] + x * (ayz[:, 1] + x * (ayz[:, 2] + x * ayz[:, 3]))  # (m, x, y, z)
 
 
 class DistanceGrid:
@@ -319,13 +331,18 @@ class DistanceGrid:
 
     def _grow(self, name: str, end: int, least: int = 4096) -> None:
         """Room for ``end`` rows in the array attribute ``name`` (zero beyond the rows in
-        use): grown in place to at least 5/4 of its length (and ``least`` rows), so that the
-        allocator remaps its pages (no copy, no second array at the peak); numpy refuses,
-        rather than leaving a dangling view, if a view of it is alive."""
+        use): grown to at least 5/4 of its length (and ``least`` rows) in place, so that the
+        allocator remaps its pages (no copy, no second array at the peak), or into a copy
+        where numpy sees another reference to it (a view; a profiler's bound method)."""
         a = self.__dict__.pop(name)
+        shape = (max(end, len(a) + len(a) // 4, least), *a.shape[1:])
         try:
             if end > len(a):
-                a.resize((max(end, len(a) + len(a) // 4, least), *a.shape[1:]))
+                a.resize(shape)
+        except ValueError:
+            grown = np.zeros(shape, dtype=a.dtype)
+            grown[:len(a)] = a
+            a = grown
         finally:
             setattr(self, name, a)
 
@@ -380,9 +397,15 @@ class DistanceGrid:
         out = np.zeros(len(index))
         i = np.flatnonzero(everywhere)
         if len(i):
-            flat = hi[i] @ self._strides
-            coarse, _ = self._raw_rows(self._kink_cells[self._slot.ravel()[flat] - 1, 0],
-                                       (index[i] - hi[i] * SUB) / SUB, gradient=False)
+            rows = self._kink_cells[self._slot.ravel()[hi[i] @ self._strides] - 1, 0]
+            rows, inverse = np.unique(rows, return_inverse=True)  # few cells, many sub-nodes
+            at = inverse * SUB**3 + (index[i] - hi[i] * SUB) @ np.array([SUB * SUB, SUB, 1])
+            coarse = np.empty(len(i))
+            for lo in range(0, len(rows), _LATTICE_CHUNK):  # T on the cells' sub-node lattices
+                chunk = at // SUB**3 - lo
+                sel = np.flatnonzero((chunk >= 0) & (chunk < _LATTICE_CHUNK))
+                lattice = _tricubic_lattice(self._coef[rows[lo:lo + _LATTICE_CHUNK]])
+                coarse[sel] = lattice.ravel()[at[sel] - lo * SUB**3]
             out[i] = exact[i] - coarse
         return out
 
@@ -642,12 +665,10 @@ class DistanceGrid:
         gradient."""
         return self._interpolate_rows(self._slot.ravel()[flat] - 1, t)
 
-    def _raw_rows(self, rows: NDArray[np.int64], t: Array, gradient: bool = True
-                  ) -> tuple[Array, Array | None]:
-        """Value and gradient [per unit of the offsets; None unless ``gradient``] of the
-        tricubic polynomials in ``rows`` of ``_coef`` (of cells or sub-cells) at the (n, 3)
-        offsets t in them."""
-        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t, gradient)
+    def _raw_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
+        """Value and gradient [per unit of the offsets] of the tricubic polynomials in ``rows``
+        of ``_coef`` (of cells or sub-cells) at the (n, 3) offsets t in them."""
+        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
 
     def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of

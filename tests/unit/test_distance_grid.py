@@ -17,6 +17,7 @@ from cosim.implant.distance_grid import (
     DistanceGrid,
     _catmull_rom,
     _tricubic,
+    _tricubic_lattice,
     signed_distance_naive,
 )
 from cosim.implant.mesh_femur import MeshFemur
@@ -398,3 +399,16 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
     assert not (grid._cell_state.ravel()[flat] == _FAR).any()
 
 
+
+
+def test_sub_node_lattice_values_are_the_cell_polynomials_bit_for_bit():
+    """The grid's interpolant T evaluated on a cell's whole sub-node lattice (offsets a / SUB)
+    at once takes the same Horner steps as the per-point evaluation: the same values to the
+    last bit (the corrections of shared sub-nodes must not depend on how they are computed)."""
+    rng = np.random.default_rng(3)
+    coef = rng.normal(size=(20, 64)) * 1e-3
+    lattice = _tricubic_lattice(coef)
+    offsets = np.stack(np.meshgrid(*[np.arange(SUB)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    for row, values in zip(coef, lattice, strict=True):
+        d, _ = _tricubic(np.repeat(row[:, None], len(offsets), axis=1), offsets / SUB)
+        assert np.array_equal(d, values.ravel())
