@@ -177,16 +177,22 @@ class MeshProximity:
         pseudo_normal : (n, 3) unit pseudo-normal of the closest feature; face : (n,) face index.
         """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        cand = self.closest_faces(p)[:, None] if candidates is None else candidates
-        tri = self.vertices[self.faces[cand]]  # (n, c, 3, 3)
-        q, region = closest_on_triangles(p[:, None, :], tri[..., 0, :], tri[..., 1, :],
-                                         tri[..., 2, :])
-        dist2 = np.einsum("ijk,ijk->ij", q - p[:, None, :], q - p[:, None, :])
-        best = np.argmin(dist2, axis=1)
-        rows = np.arange(len(p))
-        face = cand[rows, best]
-        reg = region[rows, best]
-        closest = q[rows, best]
+        if candidates is None:  # the tree's one face per point: no choice to make
+            face = self.closest_faces(p)
+            tri = self.vertices[self.faces[face]]  # (n, 3, 3)
+            closest, reg = closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+            dist2 = np.einsum("ij,ij->i", closest - p, closest - p)
+        else:
+            tri = self.vertices[self.faces[candidates]]  # (n, c, 3, 3)
+            q, region = closest_on_triangles(p[:, None, :], tri[..., 0, :], tri[..., 1, :],
+                                             tri[..., 2, :])
+            dist2 = np.einsum("ijk,ijk->ij", q - p[:, None, :], q - p[:, None, :])
+            best = np.argmin(dist2, axis=1)
+            rows = np.arange(len(p))
+            face = candidates[rows, best]
+            reg = region[rows, best]
+            closest = q[rows, best]
+            dist2 = dist2[rows, best]
         normal = self._face_normals[face].copy()
         for code, corner in ((_VA, 0), (_VB, 1), (_VC, 2)):
             sel = reg == code
@@ -194,7 +200,7 @@ class MeshProximity:
         for code, edge in ((_EAB, 0), (_EBC, 1), (_ECA, 2)):
             sel = reg == code
             normal[sel] = self._edge_normals[face[sel], edge]
-        return closest, np.sqrt(dist2[rows, best]), normal, face
+        return closest, np.sqrt(dist2), normal, face
 
     def signed_distance(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
                         ) -> tuple[NDArray, NDArray]:
