@@ -120,7 +120,7 @@ _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
                  dtype=np.int8)  # the query path of each cell state
-_LATTICE_CHUNK = 4096  # cells per evaluation of T on their sub-node lattices (16 MB)
+_LATTICE_CHUNK = 8192  # cells per evaluation of T on their sub-node lattices (16 MB)
 _MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
@@ -154,18 +154,21 @@ def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
     return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
 
 
-def _tricubic_lattice(coef: Array) -> Array:
-    """(m, SUB, SUB, SUB) values of the m tricubic polynomials ``coef`` (m, 64) (rows as in
-    :func:`_tricubic`) at the cell offsets (a, b, c) / SUB, a, b, c = 0 .. SUB - 1: the same
-    Horner steps as :func:`_tricubic` (its values bit for bit), shared along the lattice."""
+def _tricubic_lattice(coef: Array, sub: NDArray[np.int64]) -> Array:
+    """Values of the m tricubic polynomials ``coef`` (m, 64) (rows as in :func:`_tricubic`) at
+    the n cell offsets ``sub`` / SUB given by (n, 4) rows (polynomial, a, b, c), a, b, c in
+    0 .. SUB - 1: the same Horner steps as :func:`_tricubic` (its values bit for bit), those
+    in z and y once per polynomial on the whole lattice, the last one per point."""
     s = np.arange(SUB) / SUB
     c = coef.reshape(-1, 4, 16, 1)  # (m, power of z, 4 j + i, 1)
     az = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))  # (m, 16, z)
     b = az.reshape(-1, 4, 4, 1, SUB)  # (m, j, i, 1, z)
     y = s[:, None]
-    ayz = (b[:, 0] + y * (b[:, 1] + y * (b[:, 2] + y * b[:, 3])))[:, :, None]  # (m, i, 1, y, z)
-    x = s[:, None, None]
-    return ayz[:, 0] + x * (ayz[:, 1] + x * (ayz[:, 2] + x * ayz[:, 3]))  # (m, x, y, z)
+    ayz = (b[:, 0] + y * (b[:, 1] + y * (b[:, 2] + y * b[:, 3]))).ravel()  # (m, i, y, z)
+    at = sub[:, 0] * (4 * SUB * SUB) + sub[:, 2] * SUB + sub[:, 3]
+    a0, a1, a2, a3 = (ayz[at + i * SUB * SUB] for i in range(4))
+    x = s[sub[:, 1]]
+    return a0 + x * (a1 + x * (a2 + x * a3))
 
 
 class DistanceGrid:
@@ -399,13 +402,12 @@ class DistanceGrid:
         if len(i):
             rows = self._kink_cells[self._slot.ravel()[hi[i] @ self._strides] - 1, 0]
             rows, inverse = np.unique(rows, return_inverse=True)  # few cells, many sub-nodes
-            at = inverse * SUB**3 + (index[i] - hi[i] * SUB) @ np.array([SUB * SUB, SUB, 1])
+            sub = np.column_stack([inverse, index[i] - hi[i] * SUB])  # T's cell, offsets x SUB
             coarse = np.empty(len(i))
             for lo in range(0, len(rows), _LATTICE_CHUNK):  # T on the cells' sub-node lattices
-                chunk = at // SUB**3 - lo
-                sel = np.flatnonzero((chunk >= 0) & (chunk < _LATTICE_CHUNK))
-                lattice = _tricubic_lattice(self._coef[rows[lo:lo + _LATTICE_CHUNK]])
-                coarse[sel] = lattice.ravel()[at[sel] - lo * SUB**3]
+                sel = np.flatnonzero((inverse >= lo) & (inverse < lo + _LATTICE_CHUNK))
+                coarse[sel] = _tricubic_lattice(self._coef[rows[lo:lo + _LATTICE_CHUNK]],
+                                                sub[sel] - [lo, 0, 0, 0])
             out[i] = exact[i] - coarse
         return out
 

@@ -402,13 +402,12 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
 
 
 def test_sub_node_lattice_values_are_the_cell_polynomials_bit_for_bit():
-    """The grid's interpolant T evaluated on a cell's whole sub-node lattice (offsets a / SUB)
-    at once takes the same Horner steps as the per-point evaluation: the same values to the
-    last bit (the corrections of shared sub-nodes must not depend on how they are computed)."""
+    """The grid's interpolant T evaluated at sub-nodes from its Horner steps in z and y shared
+    over each cell's sub-node lattice (offsets a / SUB) takes the same steps as the per-point
+    evaluation: the same values to the last bit (the corrections of shared sub-nodes must not
+    depend on how they are computed)."""
     rng = np.random.default_rng(3)
     coef = rng.normal(size=(20, 64)) * 1e-3
-    lattice = _tricubic_lattice(coef)
-    offsets = np.stack(np.meshgrid(*[np.arange(SUB)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    for row, values in zip(coef, lattice, strict=True):
-        d, _ = _tricubic(np.repeat(row[:, None], len(offsets), axis=1), offsets / SUB)
-        assert np.array_equal(d, values.ravel())
+    sub = np.column_stack([rng.integers(0, 20, 3000), rng.integers(0, SUB, (3000, 3))])
+    d, _ = _tricubic(np.ascontiguousarray(coef[sub[:, 0]].T), sub[:, 1:] / SUB)
+    assert np.array_equal(_tricubic_lattice(coef, sub), d)
