@@ -66,7 +66,8 @@ a force step), C1 inside cells and sub-cells. A kink cell's 26 neighbours are cl
 its sub-nodes are filled, so the values do not depend on the order of the queries. The
 sub-nodes lie on one global lattice of spacing h / SUB, stored in pages of PAGE³ allocated when
 a sub-cell first needs one of their sub-nodes: neighbouring kink cells share the sub-nodes of
-their common faces and stencil halos, each evaluated once. Its SUB³
+their common faces and stencil halos, each evaluated once (T there by Horner's steps in z and y
+shared over its cell's sub-node lattice, the same arithmetic as a query's). Its SUB³
 sub-cells are classified as they are reached, by the same test on the exact normals of their
 64 sub-nodes with ``max_sub_kink`` (the tolerance at spacing h / SUB, at most
 ``MAX_SUB_KINK``); in a smooth sub-cell T, re-expanded in the sub-cell's offsets, and C are
@@ -80,7 +81,8 @@ force (docs/implants.md measures both). Several kinks within one stencil add the
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
-sub-cells' slots) once queried, a page of sub-nodes 960 bytes, a smooth sub-cell 512 bytes.
+sub-cells' slots) once queried, a page of sub-nodes 960 bytes, a smooth sub-cell 512 bytes;
+the arrays grow in place (their pages remapped, not copied).
 """
 
 from math import comb

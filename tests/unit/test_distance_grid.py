@@ -411,3 +411,24 @@ def test_sub_node_lattice_values_are_the_cell_polynomials_bit_for_bit():
     sub = np.column_stack([rng.integers(0, 20, 3000), rng.integers(0, SUB, (3000, 3))])
     d, _ = _tricubic(np.ascontiguousarray(coef[sub[:, 0]].T), sub[:, 1:] / SUB)
     assert np.array_equal(_tricubic_lattice(coef, sub), d)
+
+
+def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
+    """The grid grows its arrays in place; where a view of one is alive numpy refuses, and the
+    grid grows a copy instead: the view keeps its values and the grid's values are those of a
+    grid grown without a view."""
+    rng = np.random.default_rng(4)
+    p = patch.vertices[rng.choice(len(patch.vertices), 600)] + rng.uniform(-1e-3, 1e-3,
+                                                                           (600, 3))
+    grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=2e-6)
+    grid.signed_distance(p[:100])
+    view = grid._coef[:grid._n_coef]
+    kept = view.copy()
+    rows = len(grid._coef)
+    d, n = grid.signed_distance(p)
+    assert len(grid._coef) > rows and grid._coef.base is not view.base
+    assert np.array_equal(view, kept) and np.array_equal(grid._coef[:len(kept)], kept)
+    other = DistanceGrid(patch, spacing=0.5e-3, tolerance=2e-6)
+    other.signed_distance(p[:100])
+    d_other, n_other = other.signed_distance(p)
+    assert np.array_equal(d, d_other) and np.array_equal(n, n_other)
