@@ -81,7 +81,8 @@ force (docs/implants.md measures both). Several kinks within one stencil add the
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
-sub-cells' slots) once queried, a page of sub-nodes 960 bytes, a smooth sub-cell 512 bytes;
+sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 14 bytes per filled one, a
+smooth sub-cell 512 bytes;
 the arrays grow in place (their pages remapped, not copied).
 """
 
@@ -225,16 +226,18 @@ class DistanceGrid:
         self._n_sub = 0
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
         # the sub-nodes (spacing h / SUB, one global lattice shared by all kink cells, filled
-        # as sub-cells are classified): per page of PAGE³ of them, 1 + its row (0 before its
-        # first sub-node is needed), and per row the corrections (exact - grid interpolant, or
-        # 0), the exact normals (for the kink test) and which are filled
+        # as sub-cells are classified): per page of PAGE³ of them, 1 + its row in _sub_index
+        # (0 before its first sub-node is needed), there per sub-node 1 + its row in
+        # _sub_values and _sub_normals (0 before it is filled): the correction (exact - grid
+        # interpolant, or 0) and the exact normal (for the kink test)
         self._page = np.zeros(tuple(self.shape * (SUB // PAGE)), dtype=np.int32)
         self._page_strides = np.array([self._page.shape[1] * self._page.shape[2],
                                        self._page.shape[2], 1])
         self._n_pages = 0
-        self._sub_values = np.empty((0, PAGE**3))
-        self._sub_normals = np.empty((0, PAGE**3, 3), dtype=np.float16)
-        self._sub_filled = np.empty((0, PAGE**3), dtype=bool)
+        self._sub_index = np.empty((0, PAGE**3), dtype=np.int32)
+        self._n_sub_nodes = 0
+        self._sub_values = np.empty(0)
+        self._sub_normals = np.empty((0, 3), dtype=np.float16)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -336,11 +339,11 @@ class DistanceGrid:
 
     def _grow(self, name: str, end: int, least: int = 4096) -> None:
         """Room for ``end`` rows in the array attribute ``name`` (zero beyond the rows in
-        use): grown to at least 5/4 of its length (and ``least`` rows) in place, so that the
+        use): grown to at least 9/8 of its length (and ``least`` rows) in place, so that the
         allocator remaps its pages (no copy, no second array at the peak), or into a copy
         where numpy sees another reference to it (a view; a profiler's bound method)."""
         a = self.__dict__.pop(name)
-        shape = (max(end, len(a) + len(a) // 4, least), *a.shape[1:])
+        shape = (max(end, len(a) + len(a) // 8, least), *a.shape[1:])
         try:
             if end > len(a):
                 a.resize(shape)
@@ -434,15 +437,14 @@ class DistanceGrid:
         return slot - 1, u - sub, slot > 0
 
     def _sub_nodes(self, index: NDArray[np.int64]) -> NDArray[np.int64]:
-        """Rows of ``_sub_values.ravel()`` of the sub-nodes at (..., 3) global sub-grid
+        """Rows of ``_sub_index.ravel()`` of the sub-nodes at (..., 3) global sub-grid
         indices, allocating the pages not used before (their sub-nodes not filled)."""
         page = (index // PAGE) @ self._page_strides
         row = self._page.ravel()[page]
         if (row == 0).any():
             new = np.unique(page[row == 0])
             end = self._n_pages + len(new)
-            for name in ("_sub_values", "_sub_normals", "_sub_filled"):
-                self._grow(name, end, least=256)
+            self._grow("_sub_index", end, least=256)
             self._page.ravel()[new] = np.arange(self._n_pages + 1, end + 1)
             self._n_pages = end
             row = self._page.ravel()[page]
@@ -485,22 +487,28 @@ class DistanceGrid:
         corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[row], 1],
                                            tuple(self.shape)), 1)
         index = (corner * SUB + _SUB_CELLS[sub])[:, None, :] + _OFFSETS[None]  # (m, 64, 3)
-        node = self._sub_nodes(index)  # into _sub_values.ravel()
-        empty = ~self._sub_filled.ravel()[node]
-        need, first = np.unique(node[empty], return_index=True)
+        slot = self._sub_nodes(index)  # into _sub_index.ravel()
+        node = self._sub_index.ravel()[slot] - 1  # into _sub_values, -1 not filled
+        empty = node < 0
+        need, first = np.unique(slot[empty], return_index=True)
         if len(need):
             index = index[empty][first]  # on the sub-grid: one value per point
             d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
-            self._sub_values.ravel()[need] = self._corrections(index, d)
-            self._sub_normals.reshape(-1, 3)[need] = n
-            self._sub_filled.ravel()[need] = True
-        nrm = self._sub_normals.reshape(-1, 3)[node].reshape(-1, 4, 4, 4, 3)
+            end = self._n_sub_nodes + len(need)
+            self._grow("_sub_values", end, least=16384)
+            self._grow("_sub_normals", end, least=16384)
+            self._sub_values[self._n_sub_nodes:end] = self._corrections(index, d)
+            self._sub_normals[self._n_sub_nodes:end] = n
+            self._sub_index.ravel()[need] = np.arange(self._n_sub_nodes + 1, end + 1)
+            self._n_sub_nodes = end
+            node = self._sub_index.ravel()[slot] - 1
+        nrm = self._sub_normals[node].reshape(-1, 4, 4, 4, 3)
         kink = np.zeros(len(keys))
         for axis in (1, 2, 3):
             second = np.diff(nrm, n=2, axis=axis)
             kink = np.maximum(kink, np.abs(second).reshape(len(keys), -1).max(axis=1))
         smooth = kink <= self.max_sub_kink
-        coef = self._sub_values.ravel()[node[smooth]].reshape(-1, 4, 4, 4)
+        coef = self._sub_values[node[smooth]].reshape(-1, 4, 4, 4)
         for axis in (1, 2, 3):
             coef = _catmull_rom(coef, axis)
         coef = coef.transpose(0, 3, 2, 1)  # (m, z, y, x) powers of the sub-cell offsets
