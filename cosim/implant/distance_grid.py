@@ -104,6 +104,8 @@ COARSE = 4  # the far-field level has every COARSE-th node
 SUB = 8  # a kink cell in the band is refined SUB times per axis
 PAGE = 4  # sub-nodes are stored in pages of PAGE³ on the global sub-grid, allocated when used
 _PAGE_STRIDES = np.array([PAGE * PAGE, PAGE, 1])
+_SPAN = BLOCK * SUB // PAGE  # pages per axis of a block of cells
+_SPAN_STRIDES = np.array([_SPAN * _SPAN, _SPAN, 1])
 _STENCIL = np.arange(-1, 3)
 _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
@@ -230,9 +232,14 @@ class DistanceGrid:
         # (0 before its first sub-node is needed), there per sub-node 1 + its row in
         # _sub_values and _sub_normals (0 before it is filled): the correction (exact - grid
         # interpolant, or 0) and the exact normal (for the kink test)
-        self._page = np.zeros(tuple(self.shape * (SUB // PAGE)), dtype=np.int32)
-        self._page_strides = np.array([self._page.shape[1] * self._page.shape[2],
-                                       self._page.shape[2], 1])
+        # (two levels: per block of BLOCK³ cells 1 + its row in _page_table, there 1 + the
+        # row in _sub_index of each of its _SPAN³ pages, so that only blocks holding sub-nodes
+        # take memory)
+        self._page_block = np.zeros(tuple(self.shape // BLOCK), dtype=np.int32)
+        self._block_strides = np.array([self.shape[1] * self.shape[2] // BLOCK**2,
+                                        self.shape[2] // BLOCK, 1])
+        self._page_table = np.empty((0, _SPAN**3), dtype=np.int32)
+        self._n_page_blocks = 0
         self._n_pages = 0
         self._sub_index = np.empty((0, PAGE**3), dtype=np.int32)
         self._n_sub_nodes = 0
@@ -439,16 +446,27 @@ class DistanceGrid:
     def _sub_nodes(self, index: NDArray[np.int64]) -> NDArray[np.int64]:
         """Rows of ``_sub_index.ravel()`` of the sub-nodes at (..., 3) global sub-grid
         indices, allocating the pages not used before (their sub-nodes not filled)."""
-        page = (index // PAGE) @ self._page_strides
-        row = self._page.ravel()[page]
+        page = index // PAGE
+        block = self._allocated("_page_block", (page // _SPAN) @ self._block_strides,
+                                "_page_table", "_n_page_blocks", 64)
+        row = self._allocated("_page_table", block * _SPAN**3 + (page % _SPAN) @ _SPAN_STRIDES,
+                              "_sub_index", "_n_pages", 256)
+        return row * PAGE**3 + (index % PAGE) @ _PAGE_STRIDES
+
+    def _allocated(self, table: str, keys: NDArray[np.int64], rows: str, count: str,
+                   least: int) -> NDArray[np.int64]:
+        """The rows (from 0) that the flat entries ``keys`` of the array attribute ``table``
+        name (1 + row, 0 none yet) in the array attribute ``rows``, those without one given new
+        rows (zero) there; ``count`` the attribute counting its rows in use."""
+        row = getattr(self, table).ravel()[keys]
         if (row == 0).any():
-            new = np.unique(page[row == 0])
-            end = self._n_pages + len(new)
-            self._grow("_sub_index", end, least=256)
-            self._page.ravel()[new] = np.arange(self._n_pages + 1, end + 1)
-            self._n_pages = end
-            row = self._page.ravel()[page]
-        return (row.astype(np.int64) - 1) * PAGE**3 + (index % PAGE) @ _PAGE_STRIDES
+            new = np.unique(keys[row == 0])
+            used = getattr(self, count)
+            self._grow(rows, used + len(new), least=least)
+            getattr(self, table).ravel()[new] = np.arange(used + 1, used + len(new) + 1)
+            setattr(self, count, used + len(new))
+            row = getattr(self, table).ravel()[keys]
+        return row.astype(np.int64) - 1
 
     def _add_sub_grids(self, rows: NDArray[np.int64]) -> None:
         """Room for the sub-grids of the kink cells ``rows``, once their 26 neighbours are
