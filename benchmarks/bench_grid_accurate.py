@@ -6,9 +6,11 @@ first cycle (which fills the grid's blocks and kink cells' sub-grids) and a late
 
 Prints the CPU time of both cycles, the process's peak resident memory, the grid's array
 storage (bytes of its numpy arrays: allocated, not necessarily touched) and the exact
-evaluations it made. Each implant runs in a fresh subprocess so that the peak memory is its
-own. ``--baseline REV`` first runs the same with the library of git revision ``REV``
-(exported to a temporary folder) and prints the largest frame-by-frame difference of the
+evaluations of both cycles (the loading's fitted frames query the grid before: their part of
+the fill, a quarter of the DM sub-nodes, is in neither the times nor the counts). Each
+implant runs in a fresh subprocess so that the peak memory is its own. ``--baseline REV``
+first runs the same with the library of git revision ``REV`` (exported to a temporary
+folder) and prints the largest frame-by-frame difference of the
 solved poses and total contact forces, new against old (the grid's values do not change, so
 neither should the cycle). A script, not a timed test.
 """
