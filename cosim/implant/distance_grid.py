@@ -63,7 +63,11 @@ smooth cell holds it. So C vanishes on every face where a kink cell meets a smoo
 kink cells sample their shared face at the same sub-nodes with the same values: the field is
 continuous everywhere (no step at a refined cell's face, which a contact solver would meet as
 a force step), C1 inside cells and sub-cells. A kink cell's 26 neighbours are classified before
-its sub-nodes are filled, so the values do not depend on the order of the queries. Its SUB³
+its sub-nodes are filled, so the values do not depend on the order of the queries. The
+sub-nodes lie on one global lattice of spacing h / SUB, stored in pages of PAGE³ allocated when
+a sub-cell first needs one of their sub-nodes: neighbouring kink cells share the sub-nodes of
+their common faces and stencil halos, each evaluated once (T there by Horner's steps in z and y
+shared over its cell's sub-node lattice, the same arithmetic as a query's). Its SUB³
 sub-cells are classified as they are reached, by the same test on the exact normals of their
 64 sub-nodes with ``max_sub_kink`` (the tolerance at spacing h / SUB, at most
 ``MAX_SUB_KINK``); in a smooth sub-cell T, re-expanded in the sub-cell's offsets, and C are
@@ -76,8 +80,10 @@ their sub-nodes; following the facets closely also makes a pose solve meet their
 force (docs/implants.md measures both). Several kinks within one stencil add their errors.
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
-(tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell about 30 kB (its
-sub-nodes' block) plus 512 bytes per smooth sub-cell.
+(tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
+sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 14 bytes per filled one, a
+smooth sub-cell 512 bytes;
+the arrays grow in place (their pages remapped, not copied).
 """
 
 from math import comb
@@ -96,8 +102,10 @@ MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp e
 BLOCK = 4
 COARSE = 4  # the far-field level has every COARSE-th node
 SUB = 8  # a kink cell in the band is refined SUB times per axis
-_SUB_SIDE = SUB + 3  # sub-nodes per axis of a kink cell's block, -1 .. SUB + 1
-_SUB_STRIDES = np.array([_SUB_SIDE * _SUB_SIDE, _SUB_SIDE, 1])
+PAGE = 4  # sub-nodes are stored in pages of PAGE³ on the global sub-grid, allocated when used
+_PAGE_STRIDES = np.array([PAGE * PAGE, PAGE, 1])
+_SPAN = BLOCK * SUB // PAGE  # pages per axis of a block of cells
+_SPAN_STRIDES = np.array([_SPAN * _SPAN, _SPAN, 1])
 _STENCIL = np.arange(-1, 3)
 _CORNERS = np.array(list(np.ndindex(2, 2, 2)))
 _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell centre x H
@@ -117,6 +125,7 @@ _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
                  dtype=np.int8)  # the query path of each cell state
+_LATTICE_CHUNK = 8192  # cells per evaluation of T on their sub-node lattices (16 MB)
 _MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
@@ -148,6 +157,23 @@ def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
 
     gx = ayz[1] + x * (2.0 * ayz[2] + 3.0 * x * ayz[3])
     return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
+
+
+def _tricubic_lattice(coef: Array, sub: NDArray[np.int64]) -> Array:
+    """Values of the m tricubic polynomials ``coef`` (m, 64) (rows as in :func:`_tricubic`) at
+    the n cell offsets ``sub`` / SUB given by (n, 4) rows (polynomial, a, b, c), a, b, c in
+    0 .. SUB - 1: the same Horner steps as :func:`_tricubic` (its values bit for bit), those
+    in z and y once per polynomial on the whole lattice, the last one per point."""
+    s = np.arange(SUB) / SUB
+    c = coef.reshape(-1, 4, 16, 1)  # (m, power of z, 4 j + i, 1)
+    az = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))  # (m, 16, z)
+    b = az.reshape(-1, 4, 4, 1, SUB)  # (m, j, i, 1, z)
+    y = s[:, None]
+    ayz = (b[:, 0] + y * (b[:, 1] + y * (b[:, 2] + y * b[:, 3]))).ravel()  # (m, i, y, z)
+    at = sub[:, 0] * (4 * SUB * SUB) + sub[:, 2] * SUB + sub[:, 3]
+    a0, a1, a2, a3 = (ayz[at + i * SUB * SUB] for i in range(4))
+    x = s[sub[:, 1]]
+    return a0 + x * (a1 + x * (a2 + x * a3))
 
 
 class DistanceGrid:
@@ -196,16 +222,29 @@ class DistanceGrid:
         self._n_coef = 0
         self._kink_cells = np.empty((0, 3), dtype=np.int64)
         self._n_kink = 0
-        # per sub-grid (its row; the kink cell's row in _sub_owner): the correction (exact -
-        # grid interpolant, or 0) and the exact normals of its block of sub-nodes (spacing
-        # h / SUB, filled as its sub-cells are classified) and per sub-cell 0 not classified,
-        # -1 a kink, else 1 + its row in _coef
+        # per sub-grid (its row; the kink cell's row in _sub_owner): per sub-cell 0 not
+        # classified, -1 a kink, else 1 + its row in _coef
         self._sub_owner = np.empty(0, dtype=np.int64)
         self._n_sub = 0
-        self._sub_values = np.empty((0, _SUB_SIDE**3))
-        self._sub_normals = np.empty((0, _SUB_SIDE**3, 3), dtype=np.float16)  # for the test
-        self._sub_filled = np.empty((0, _SUB_SIDE**3), dtype=bool)
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
+        # the sub-nodes (spacing h / SUB, one global lattice shared by all kink cells, filled
+        # as sub-cells are classified): per page of PAGE³ of them, 1 + its row in _sub_index
+        # (0 before its first sub-node is needed), there per sub-node 1 + its row in
+        # _sub_values and _sub_normals (0 before it is filled): the correction (exact - grid
+        # interpolant, or 0) and the exact normal (for the kink test)
+        # (two levels: per block of BLOCK³ cells 1 + its row in _page_table, there 1 + the
+        # row in _sub_index of each of its _SPAN³ pages, so that only blocks holding sub-nodes
+        # take memory)
+        self._page_block = np.zeros(tuple(self.shape // BLOCK), dtype=np.int32)
+        self._block_strides = np.array([self.shape[1] * self.shape[2] // BLOCK**2,
+                                        self.shape[2] // BLOCK, 1])
+        self._page_table = np.empty((0, _SPAN**3), dtype=np.int32)
+        self._n_page_blocks = 0
+        self._n_pages = 0
+        self._sub_index = np.empty((0, PAGE**3), dtype=np.int32)
+        self._n_sub_nodes = 0
+        self._sub_values = np.empty(0)
+        self._sub_normals = np.empty((0, 3), dtype=np.float16)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
         self._coarse = np.zeros(tuple(n_coarse_blocks * BLOCK))
@@ -305,10 +344,27 @@ class DistanceGrid:
             state = self._cell_state.ravel()[flat]
         return (state == _SMOOTH) | (state == _SMOOTH_BAND) | (state == _SMOOTH_NEAR)
 
+    def _grow(self, name: str, end: int, least: int = 4096) -> None:
+        """Room for ``end`` rows in the array attribute ``name`` (zero beyond the rows in
+        use): grown to at least 9/8 of its length (and ``least`` rows) in place, so that the
+        allocator remaps its pages (no copy, no second array at the peak), or into a copy
+        where numpy sees another reference to it (a view; a profiler's bound method)."""
+        a = self.__dict__.pop(name)
+        shape = (max(end, len(a) + len(a) // 8, least), *a.shape[1:])
+        try:
+            if end > len(a):
+                a.resize(shape)
+        except ValueError:
+            grown = np.zeros(shape, dtype=a.dtype)
+            grown[:len(a)] = a
+            a = grown
+        finally:
+            setattr(self, name, a)
+
     def _append_coef(self, coef: Array) -> NDArray[np.int64]:
         """Append (m, 64) tricubic coefficients to ``_coef``; their rows + 1."""
         end = self._n_coef + len(coef)
-        self._coef = _grown(self._coef, self._n_coef, end)
+        self._grow("_coef", end)
         self._coef[self._n_coef:end] = coef
         rows = np.arange(self._n_coef + 1, end + 1)
         self._n_coef = end
@@ -318,7 +374,7 @@ class DistanceGrid:
         """Give each of the m kink cells (flat lower-corner node indices) a row: its
         coefficients' row in ``_coef`` (its sub-grid comes with its first query there)."""
         end = self._n_kink + len(cells)
-        self._kink_cells = _grown(self._kink_cells, self._n_kink, end)
+        self._grow("_kink_cells", end)
         self._kink_cells[self._n_kink:end] = np.stack(
             [coef_rows, cells, np.full(len(cells), -1)], axis=1)
         self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
@@ -337,24 +393,33 @@ class DistanceGrid:
             self._smooth(np.unique(flat[new]))
         return flat
 
+    def _is_kink(self, cell: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(n,) whether each of the (n, 3) cells is a kink cell of the grid."""
+        valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
+        return valid & ((state == _KINK) | (state == _KINK_BAND))
+
     def _corrections(self, index: NDArray[np.int64], exact: Array) -> Array:
         """The correction of sub-nodes (n, 3) sub-grid indices (spacing h / SUB) with exact
         distances ``exact``: ``exact - T`` (T the grid's interpolant, continuous across cells)
         where every cell that holds the sub-node (1 to 8, on their faces) is a kink cell, else
         0, so that the corrected field is continuous where a kink cell meets a smooth one."""
         lo, hi = (index + SUB - 1) // SUB - 1, index // SUB  # the cells holding it, per axis
-        everywhere = np.ones(len(index), dtype=bool)
-        for pick in _CORNERS:
-            cell = np.where(pick == 1, hi, lo)
-            valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
-            state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
-            everywhere &= valid & ((state == _KINK) | (state == _KINK_BAND))
+        everywhere = self._is_kink(hi)
+        face = np.flatnonzero(everywhere & np.any(lo != hi, axis=1))  # other cells hold these
+        for pick in _CORNERS[:-1]:  # the last is hi
+            everywhere[face] &= self._is_kink(np.where(pick == 1, hi[face], lo[face]))
         out = np.zeros(len(index))
         i = np.flatnonzero(everywhere)
         if len(i):
-            flat = hi[i] @ self._strides
-            coarse, _ = self._raw_rows(self._kink_cells[self._slot.ravel()[flat] - 1, 0],
-                                       (index[i] - hi[i] * SUB) / SUB)
+            rows = self._kink_cells[self._slot.ravel()[hi[i] @ self._strides] - 1, 0]
+            rows, inverse = np.unique(rows, return_inverse=True)  # few cells, many sub-nodes
+            sub = np.column_stack([inverse, index[i] - hi[i] * SUB])  # T's cell, offsets x SUB
+            coarse = np.empty(len(i))
+            for lo in range(0, len(rows), _LATTICE_CHUNK):  # T on the cells' sub-node lattices
+                sel = np.flatnonzero((inverse >= lo) & (inverse < lo + _LATTICE_CHUNK))
+                coarse[sel] = _tricubic_lattice(self._coef[rows[lo:lo + _LATTICE_CHUNK]],
+                                                sub[sel] - [lo, 0, 0, 0])
             out[i] = exact[i] - coarse
         return out
 
@@ -378,15 +443,39 @@ class DistanceGrid:
             slot = self._sub_slot.ravel()[key]
         return slot - 1, u - sub, slot > 0
 
+    def _sub_nodes(self, index: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Rows of ``_sub_index.ravel()`` of the sub-nodes at (..., 3) global sub-grid
+        indices, allocating the pages not used before (their sub-nodes not filled)."""
+        page = index // PAGE
+        block = self._allocated("_page_block", (page // _SPAN) @ self._block_strides,
+                                "_page_table", "_n_page_blocks", 64)
+        row = self._allocated("_page_table", block * _SPAN**3 + (page % _SPAN) @ _SPAN_STRIDES,
+                              "_sub_index", "_n_pages", 256)
+        return row * PAGE**3 + (index % PAGE) @ _PAGE_STRIDES
+
+    def _allocated(self, table: str, keys: NDArray[np.int64], rows: str, count: str,
+                   least: int) -> NDArray[np.int64]:
+        """The rows (from 0) that the flat entries ``keys`` of the array attribute ``table``
+        name (1 + row, 0 none yet) in the array attribute ``rows``, those without one given new
+        rows (zero) there; ``count`` the attribute counting its rows in use."""
+        row = getattr(self, table).ravel()[keys]
+        if (row == 0).any():
+            new = np.unique(keys[row == 0])
+            used = getattr(self, count)
+            self._grow(rows, used + len(new), least=least)
+            getattr(self, table).ravel()[new] = np.arange(used + 1, used + len(new) + 1)
+            setattr(self, count, used + len(new))
+            row = getattr(self, table).ravel()[keys]
+        return row.astype(np.int64) - 1
+
     def _add_sub_grids(self, rows: NDArray[np.int64]) -> None:
         """Room for the sub-grids of the kink cells ``rows``, once their 26 neighbours are
         classified (their states decide the corrections of the sub-nodes they share)."""
         corner = np.stack(np.unravel_index(self._kink_cells[rows, 1], tuple(self.shape)), 1)
         self._classify((corner[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
         end = self._n_sub + len(rows)
-        for name in ("_sub_values", "_sub_normals", "_sub_filled", "_sub_slot"):
-            setattr(self, name, _grown(getattr(self, name), self._n_sub, end, least=64))
-        self._sub_owner = _grown(self._sub_owner, self._n_sub, end)
+        self._grow("_sub_slot", end, least=64)
+        self._grow("_sub_owner", end)
         self._sub_owner[self._n_sub:end] = rows
         self._kink_cells[rows, 2] = np.arange(self._n_sub, end)
         self._n_sub = end
@@ -413,26 +502,31 @@ class DistanceGrid:
         gets the same value), apply the kink test to the exact normals, and store the
         coefficients of the smooth ones' corrections."""
         row, sub = np.divmod(keys, SUB**3)
-        local = _SUB_CELLS[sub][:, None, :] + _OFFSETS[None] + 1  # (m, 64, 3) in the block
-        node = row[:, None] * _SUB_SIDE**3 + local @ _SUB_STRIDES  # into _sub_values.ravel()
-        need = np.unique(node[~self._sub_filled.ravel()[node]])
+        corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[row], 1],
+                                           tuple(self.shape)), 1)
+        index = (corner * SUB + _SUB_CELLS[sub])[:, None, :] + _OFFSETS[None]  # (m, 64, 3)
+        slot = self._sub_nodes(index)  # into _sub_index.ravel()
+        node = self._sub_index.ravel()[slot] - 1  # into _sub_values, -1 not filled
+        empty = node < 0
+        need, first = np.unique(slot[empty], return_index=True)
         if len(need):
-            r, b = np.divmod(need, _SUB_SIDE**3)
-            corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[r], 1],
-                                               tuple(self.shape)), 1)
-            block = np.stack(np.unravel_index(b, (_SUB_SIDE,) * 3), 1)
-            index = corner * SUB + block - 1  # on the sub-grid: one value per point
+            index = index[empty][first]  # on the sub-grid: one value per point
             d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
-            self._sub_values.ravel()[need] = self._corrections(index, d)
-            self._sub_normals.reshape(-1, 3)[need] = n
-            self._sub_filled.ravel()[need] = True
-        nrm = self._sub_normals.reshape(-1, 3)[node].reshape(-1, 4, 4, 4, 3)
+            end = self._n_sub_nodes + len(need)
+            self._grow("_sub_values", end, least=16384)
+            self._grow("_sub_normals", end, least=16384)
+            self._sub_values[self._n_sub_nodes:end] = self._corrections(index, d)
+            self._sub_normals[self._n_sub_nodes:end] = n
+            self._sub_index.ravel()[need] = np.arange(self._n_sub_nodes + 1, end + 1)
+            self._n_sub_nodes = end
+            node = self._sub_index.ravel()[slot] - 1
+        nrm = self._sub_normals[node].reshape(-1, 4, 4, 4, 3)
         kink = np.zeros(len(keys))
         for axis in (1, 2, 3):
             second = np.diff(nrm, n=2, axis=axis)
             kink = np.maximum(kink, np.abs(second).reshape(len(keys), -1).max(axis=1))
         smooth = kink <= self.max_sub_kink
-        coef = self._sub_values.ravel()[node[smooth]].reshape(-1, 4, 4, 4)
+        coef = self._sub_values[node[smooth]].reshape(-1, 4, 4, 4)
         for axis in (1, 2, 3):
             coef = _catmull_rom(coef, axis)
         coef = coef.transpose(0, 3, 2, 1)  # (m, z, y, x) powers of the sub-cell offsets
@@ -612,16 +706,6 @@ class DistanceGrid:
         d, grad = self._raw_rows(rows, t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
-
-
-def _grown(a: NDArray, used: int, end: int, least: int = 4096) -> NDArray:
-    """``a`` (rows ``:used`` in use) with room for ``end`` rows: itself, or a copy of at least
-    twice its length (and ``least`` rows), zero beyond ``used``."""
-    if end <= len(a):
-        return a
-    grown = np.zeros((max(end, 2 * len(a), least), *a.shape[1:]), dtype=a.dtype)
-    grown[:used] = a[:used]
-    return grown
 
 
 def signed_distance_naive(exact: MeshProximity, points: ArrayLike, chunk: int = 16) -> Array:
