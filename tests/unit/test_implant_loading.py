@@ -189,8 +189,13 @@ def test_open_and_non_manifold_inserts(tmp_path, parametric):
     trimesh.Trimesh(ins.vertices, ins.faces[:-4], process=False).export(open_path)
     with pytest.raises(MeshError, match="open"):
         load_insert(open_path)
-    nm_path = tmp_path / "nonmanifold.stl"
-    trimesh.Trimesh(ins.vertices, np.r_[ins.faces, ins.faces[:1]], process=False).export(nm_path)
+    nm_path = tmp_path / "nonmanifold.stl"  # a fin: a third triangle on one edge
+    a, b, c = ins.faces[0]
+    normal = np.cross(ins.vertices[b] - ins.vertices[a], ins.vertices[c] - ins.vertices[a])
+    tip = 0.5 * (ins.vertices[a] + ins.vertices[b]) + 0.005 * normal / np.linalg.norm(normal)
+    fin = np.r_[ins.vertices, [tip]]
+    trimesh.Trimesh(fin, np.r_[ins.faces, [[a, b, len(ins.vertices)]]],
+                    process=False).export(nm_path)
     with pytest.raises(MeshError, match="non-manifold"):
         load_insert(nm_path)
 
