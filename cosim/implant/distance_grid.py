@@ -21,7 +21,7 @@ Paths: each cell has a state (not classified; smooth or kink, with or without th
 proof ``min_c |D_c| + √3 h <= band`` that all its points are in the band; smooth and never
 beyond the band by the bounds; beyond the band), and one lookup of the query points' cell
 states sends each point down one path: interpolation, a kink cell's sub-grid, the bounds (then
-the interpolation or the exact distance where they do not decide), or the general path (box,
+the interpolation or the sub-grid where they do not decide), or the general path (box,
 far field, classification) for cells not seen before. After a general query, a smooth cell
 whose box the bounds provably cannot put beyond the band (checked against every coarse cell
 the box touches, at the distances of its corners from the cell's box) skips the far-field test,
@@ -54,15 +54,21 @@ weights on ``max(0, x - a)`` over the kink's place a, at unit spacing); a kink o
 between two nodes makes a second difference of the exact node normals along a grid line of
 about θ (a smooth field of radius R about (h / R)²). So a cell is a kink cell when a second
 difference of the normals of its 64 nodes exceeds ``max_normal_kink = tolerance / (3/16 h)``.
+The test takes the largest component of the second difference, which a kink oblique to the
+grid shows smaller: along a cube diagonal the error per unit of the test is about 0.22 h
+instead of 3/16 h, so ``tolerance`` can be exceeded by up to about 18 % across such a kink.
 
 A kink cell is refined: the field there is T + C, with T the grid's own interpolant (the same
 polynomials as in a smooth cell, continuous across every cell) and C a correction interpolated
 on the cell's sub-grid (spacing h / SUB) from its sub-nodes, ``C = exact - T`` at a sub-node
-that lies in kink cells only (1 to 8 cells hold it, on their faces and edges) and 0 where a
-smooth cell holds it. So C vanishes on every face where a kink cell meets a smooth one, and two
-kink cells sample their shared face at the same sub-nodes with the same values: the field is
-continuous everywhere (no step at a refined cell's face, which a contact solver would meet as
-a force step), C1 inside cells and sub-cells. A kink cell's 26 neighbours are classified before
+whose cells within one sub-spacing (1 to 8) are all kink cells and 0 otherwise. So C vanishes
+on every face where a kink cell meets a smooth one (the interpolation along the face reaches one
+sub-node beyond its edges, hence the margin), and two kink cells sample their shared face at
+the same sub-nodes with the same values: no step at a refined cell's face, which a contact
+solver would meet as a force step; C1 inside cells and sub-cells. The field does step where a
+sub-cell evaluated exactly (below) meets an interpolated one, by the sub-grid's interpolation
+error there (up to about 1-2 µm measured on the JW and DM femurs, near an open patch's rim and
+at sharp edges). A kink cell's 26 neighbours are classified before
 its sub-nodes are filled, so the values do not depend on the order of the queries. The
 sub-nodes lie on one global lattice of spacing h / SUB, stored in pages of PAGE³ allocated when
 a sub-cell first needs one of their sub-nodes: neighbouring kink cells share the sub-nodes of
@@ -76,8 +82,8 @@ about 2 h / SUB, or the sign flip behind an open patch's rim) gets the exact dis
 
 Potential pitfalls: a faceted mesh has a kink at every edge (θ its dihedral angle), so a small
 ``tolerance`` refines most cells of a coarse mesh's band and the first queries there pay for
-their sub-nodes; following the facets closely also makes a pose solve meet their steps in
-force (docs/implants.md measures both). Several kinks within one stencil add their errors.
+their sub-nodes (docs/implants.md measures it). Several kinks within one stencil add their
+errors.
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
@@ -101,7 +107,7 @@ MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp e
 
 BLOCK = 4
 COARSE = 4  # the far-field level has every COARSE-th node
-SUB = 8  # a kink cell in the band is refined SUB times per axis
+SUB = 8  # a kink cell is refined SUB times per axis (at its first query)
 PAGE = 4  # sub-nodes are stored in pages of PAGE³ on the global sub-grid, allocated when used
 _PAGE_STRIDES = np.array([PAGE * PAGE, PAGE, 1])
 _SPAN = BLOCK * SUB // PAGE  # pages per axis of a block of cells
@@ -119,8 +125,8 @@ _RESCALE = np.array([[[comb(i, m) * s ** (i - m) / SUB**i if i >= m else 0.0
 # per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
 # smooth cell none of whose points the bounds can put beyond the band (interpolated like 3); 6
 # an unclassified cell whose points queried so far were all beyond the band (checked per
-# point); the points of 1, 2 and 6 get the bounds first, then 1 the interpolation, 2 the exact
-# distance
+# point); the points of 1, 2 and 6 get the bounds first, then 1 the interpolation, 2 the
+# sub-grid
 _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7)
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
@@ -402,19 +408,22 @@ class DistanceGrid:
     def _corrections(self, index: NDArray[np.int64], exact: Array) -> Array:
         """The correction of sub-nodes (n, 3) sub-grid indices (spacing h / SUB) with exact
         distances ``exact``: ``exact - T`` (T the grid's interpolant, continuous across cells)
-        where every cell that holds the sub-node (1 to 8, on their faces) is a kink cell, else
-        0, so that the corrected field is continuous where a kink cell meets a smooth one."""
-        lo, hi = (index + SUB - 1) // SUB - 1, index // SUB  # the cells holding it, per axis
-        everywhere = self._is_kink(hi)
-        face = np.flatnonzero(everywhere & np.any(lo != hi, axis=1))  # other cells hold these
-        for pick in _CORNERS[:-1]:  # the last is hi
-            everywhere[face] &= self._is_kink(np.where(pick == 1, hi[face], lo[face]))
+        where every cell within one sub-spacing of the sub-node (1 to 8) is a kink cell, else
+        0, so that the corrected field is continuous where a kink cell meets a smooth one: on
+        their shared face the interpolation of C along the face reaches one sub-node beyond
+        the face's edges, into the cells across them."""
+        hold = index // SUB  # the cell holding it, and those within one sub-spacing, per axis
+        lo, hi = -((SUB + 1 - index) // SUB), (index + 1) // SUB
+        everywhere = self._is_kink(hold)
+        near = np.flatnonzero(everywhere & np.any(lo != hi, axis=1))  # others are near these
+        for pick in _CORNERS:
+            everywhere[near] &= self._is_kink(np.where(pick == 1, hi[near], lo[near]))
         out = np.zeros(len(index))
         i = np.flatnonzero(everywhere)
         if len(i):
-            rows = self._kink_cells[self._slot.ravel()[hi[i] @ self._strides] - 1, 0]
+            rows = self._kink_cells[self._slot.ravel()[hold[i] @ self._strides] - 1, 0]
             rows, inverse = np.unique(rows, return_inverse=True)  # few cells, many sub-nodes
-            sub = np.column_stack([inverse, index[i] - hi[i] * SUB])  # T's cell, offsets x SUB
+            sub = np.column_stack([inverse, index[i] - hold[i] * SUB])  # T's cell, offsets x SUB
             coarse = np.empty(len(i))
             for lo in range(0, len(rows), _LATTICE_CHUNK):  # T on the cells' sub-node lattices
                 sel = np.flatnonzero((inverse >= lo) & (inverse < lo + _LATTICE_CHUNK))
@@ -425,7 +434,7 @@ class DistanceGrid:
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
                   ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
-        """For (n, 3) points at offsets t in kink cells of the band (flat lower-corner
+        """For (n, 3) points at offsets t in kink cells (flat lower-corner
         indices): the ``_coef`` row of each one's sub-cell (classified here on first use), its
         (n, 3) offset in that sub-cell, and whether the sub-cell is smooth (else the row is
         meaningless and the point is evaluated exactly)."""

@@ -312,10 +312,12 @@ def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
 
 
 def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
-    """Along segments from kink cells into their smooth face neighbours, consecutive values
-    0.5 µm apart differ by at most 0.5 µm and a little (|∇d| ≈ 1): no step at a refined
-    cell's face, which a contact solver would meet as a force step (sub-cells evaluated
-    exactly, at the rim's sign flip, left out)."""
+    """Across every face where a kink cell meets a smooth one, at points 0.1 nm either side
+    of it all over the face (its edges and corners included, where the correction's stencil
+    reaches into the cells across the edge), the distance differs by no more than |∇d| times
+    the 0.2 nm apart: no step, which a contact solver would meet as a force step (sub-cells
+    evaluated exactly, at the rim's sign flip, left out: there the step is the sub-grid's
+    interpolation error)."""
     grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=10e-6)
     rng = np.random.default_rng(22)
     grid.signed_distance(patch.vertices[rng.choice(len(patch.vertices), 400)]
@@ -323,25 +325,33 @@ def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     kinks = grid._kink_cells[:grid._n_kink, 1]
     corner = np.stack(np.unravel_index(kinks, tuple(grid.shape)), axis=1)
     smooth = (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)
-    step, worst, pairs = 0.5e-6, 0.0, 0
+    along = np.r_[0.0, 0.004, 0.06, 0.125, 0.13, rng.random(6), 0.87, 0.875, 0.94, 0.996]
+    worst, faces, points = 0.0, 0, 0
     for c in corner[rng.permutation(len(corner))]:
-        for e in np.vstack([np.eye(3, dtype=int), -np.eye(3, dtype=int)]):
-            if grid._cell_state.ravel()[(c + e) @ grid._strides] not in smooth:
-                continue
-            a = grid.origin + (c + rng.uniform(0.3, 0.7, 3)) * grid.spacing
-            b = grid.origin + (c + e + rng.uniform(0.3, 0.7, 3)) * grid.spacing
-            line = a + np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / step) + 1)[:, None] \
-                * (b - a)
-            d, _ = grid.signed_distance(line)
-            _, _, exact = _path_of(grid, line)
-            if exact.any():
-                continue
-            worst = max(worst, float(np.abs(np.diff(d)).max() / np.linalg.norm(line[1] - line[0])))
-            pairs += 1
-        if pairs >= 40:
+        for axis in range(3):
+            for side in (0, 1):
+                e = np.eye(3, dtype=int)[axis] * (1 if side else -1)
+                if grid._cell_state.ravel()[(c + e) @ grid._strides] not in smooth:
+                    continue
+                u, v = np.meshgrid(along, along, indexing="ij")
+                t = np.zeros((u.size, 3))
+                t[:, [i for i in range(3) if i != axis]] = np.c_[u.ravel(), v.ravel()]
+                t[:, axis] = side
+                on = grid.origin + (c + t) * grid.spacing
+                gap = np.eye(3)[axis] * 1e-10
+                inner, outer = on - gap * (1 if side else -1), on + gap * (1 if side else -1)
+                d_in, _ = grid.signed_distance(inner)
+                d_out, _ = grid.signed_distance(outer)
+                keep = ~(_path_of(grid, inner)[2] | _path_of(grid, outer)[2])
+                if keep.sum() == 0:
+                    continue
+                worst = max(worst, float(np.abs(d_in - d_out)[keep].max()))
+                faces += 1
+                points += int(keep.sum())
+        if faces >= 40:
             break
-    assert pairs >= 40
-    assert worst < 1.02
+    assert faces >= 40 and points >= 5000
+    assert worst < 1e-9  # |∇d| 2e-10 m at most with |∇d| ≈ 1; a step was 1e-7 to 7e-7 m
 
 
 def _shell_points(proximity, n, seed):
