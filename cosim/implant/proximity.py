@@ -6,7 +6,7 @@ Closest face: libigl's axis-aligned bounding-box tree (``igl.AABB``, built once 
 returns the exact closest face of every query point (Jacobson et al., libigl,
 https://libigl.github.io). The closest point on that face and which of its features (interior,
 edge, vertex) holds it come from the region test of Ericson (2005, *Real-Time Collision
-Detection*, sec. 5.1.5), evaluated for all (point, candidate) pairs at once.
+Detection*, sec. 5.1.5), evaluated for all points at once.
 
 Sign: the sign of ``(p - c) · N`` with N the angle-weighted pseudo-normal of the closest
 feature (Baerentzen & Aanaes 2005, IEEE TVCG 11:243) is positive outside a closed,
@@ -166,16 +166,12 @@ class MeshProximity:
         _, face, _ = self._tree.squared_distance(self.vertices, self.faces, p)
         return face
 
-    def closest(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
-                ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    def closest(self, points: ArrayLike) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """Closest mesh points, distances, signs and faces.
 
         Parameters
         ----------
         points : (n, 3) [m].
-        candidates : (n, c) faces examined per point (a face may repeat); default the
-            closest face of :meth:`closest_faces`. Exact when they include every face that can
-            be closest.
 
         Returns
         -------
@@ -183,22 +179,10 @@ class MeshProximity:
         pseudo_normal : (n, 3) unit pseudo-normal of the closest feature; face : (n,) face index.
         """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        if candidates is None:  # the tree's one face per point: no choice to make
-            face = self.closest_faces(p)
-            tri = self.vertices[self.faces[face]]  # (n, 3, 3)
-            closest, reg = closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
-            dist2 = np.einsum("ij,ij->i", closest - p, closest - p)
-        else:
-            tri = self.vertices[self.faces[candidates]]  # (n, c, 3, 3)
-            q, region = closest_on_triangles(p[:, None, :], tri[..., 0, :], tri[..., 1, :],
-                                             tri[..., 2, :])
-            dist2 = np.einsum("ijk,ijk->ij", q - p[:, None, :], q - p[:, None, :])
-            best = np.argmin(dist2, axis=1)
-            rows = np.arange(len(p))
-            face = candidates[rows, best]
-            reg = region[rows, best]
-            closest = q[rows, best]
-            dist2 = dist2[rows, best]
+        face = self.closest_faces(p)
+        tri = self.vertices[self.faces[face]]  # (n, 3, 3)
+        closest, reg = closest_on_triangles(p, tri[:, 0], tri[:, 1], tri[:, 2])
+        dist2 = np.einsum("ij,ij->i", closest - p, closest - p)
         normal = self._face_normals[face].copy()
         for code, corner in ((_VA, 0), (_VB, 1), (_VC, 2)):
             sel = reg == code
@@ -208,12 +192,11 @@ class MeshProximity:
             normal[sel] = self._edge_normals[face[sel], edge]
         return closest, np.sqrt(dist2), normal, face
 
-    def signed_distance(self, points: ArrayLike, candidates: NDArray[np.int64] | None = None
-                        ) -> tuple[NDArray, NDArray]:
+    def signed_distance(self, points: ArrayLike) -> tuple[NDArray, NDArray]:
         """(n,) signed distance (> 0 on the side the normals point to) [m] and (n, 3) unit
-        outward normal at the closest point (``candidates`` as in :meth:`closest`)."""
+        outward normal at the closest point."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
-        closest, dist, pseudo, _ = self.closest(p, candidates)
+        closest, dist, pseudo, _ = self.closest(p)
         offset = p - closest
         sign = np.where(np.einsum("ij,ij->i", offset, pseudo) < 0, -1.0, 1.0)
         d = sign * dist

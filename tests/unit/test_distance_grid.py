@@ -42,11 +42,6 @@ def patch(femur):
     return MeshProximity(femur.vertices[used], faces.reshape(-1, 3))
 
 
-def _all_faces(proximity, n):
-    """(n, m) every face of the mesh as the candidates of n points: the exact distance."""
-    return np.broadcast_to(np.arange(len(proximity.faces)), (n, len(proximity.faces)))
-
-
 def _near_points(proximity, n, spread, seed=0):
     """Points within ``spread`` of random vertices of the bearing surface (not its rims)."""
     rng = np.random.default_rng(seed)
@@ -166,8 +161,7 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     d_general, n_general = grid._general(p, g, cell, in_grid, cells)
     assert np.array_equal(d, d_general) and np.array_equal(n, n_general)
     kink = state == _KINK_BAND
-    every = _all_faces(femur, kink.sum())
-    assert np.abs(d[kink] - femur.signed_distance(p[kink], every)[0]).max() < TOL
+    assert np.abs(d[kink] - signed_distance_naive(femur, p[kink])).max() < TOL
 
 
 def test_mesh_femur_uses_the_grid_and_mirrors_it(femur):
@@ -270,8 +264,7 @@ def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distanc
     state, kink, exact = _path_of(grid, p)
     band = kink & (state == _KINK_BAND)
     assert band.sum() >= 30 and (d[band] < -0.5e-3).any() and (d[band] > 0.5e-3).any()
-    d_all, n_all = patch.signed_distance(p[band], _all_faces(patch, band.sum()))
-    assert np.abs(d[band] - d_all).max() < TOL
+    assert np.abs(d[band] - signed_distance_naive(patch, p[band])).max() < TOL
     assert exact.sum() >= 3 and (kink & ~exact).sum() >= 10  # both kinds of sub-cell are met
     d_tree, n_tree = patch.signed_distance(p[exact])
     assert np.array_equal(d[exact], d_tree) and np.array_equal(n[exact], n_tree)
