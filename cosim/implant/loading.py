@@ -184,25 +184,19 @@ def _doubled_faces(faces: NDArray[np.int64]) -> NDArray[np.bool_]:
     with the first one's winding, and both members of a pair of opposite windings (a
     two-sided flap: its edges' pseudo-normals cancel, so the sign of the distance near it is
     undefined)."""
-    key = np.sort(faces, axis=1)
-    _, group, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    _, group, count = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True,
+                                return_counts=True)
     group = group.ravel()
+    a, b, c = faces.T  # the winding: whether the cyclic order is that of the sorted indices
+    even = ((a < b) & (b < c)) | ((b < c) & (c < a)) | ((c < a) & (a < b))
     drop = np.zeros(len(faces), dtype=bool)
     for g in np.flatnonzero(count > 1):
         members = np.flatnonzero(group == g)
-        # the winding as the parity of the permutation that sorts the vertices
-        even = np.array([_even(faces[i]) for i in members])
-        if even.any() and not even.all():  # opposite windings: no side is the outside
+        if even[members].any() and not even[members].all():  # no side is the outside
             drop[members] = True
         else:
             drop[members[1:]] = True
     return drop
-
-
-def _even(face: NDArray[np.int64]) -> bool:
-    """Whether the cyclic order of the three vertex indices is that of the sorted indices."""
-    a, b, c = (int(i) for i in face)
-    return (a < b < c) or (b < c < a) or (c < a < b)
 
 
 def _closed_insert_mesh(vertices: NDArray, faces: NDArray, source: str
