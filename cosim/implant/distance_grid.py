@@ -704,15 +704,10 @@ class DistanceGrid:
         gradient."""
         return self._interpolate_rows(self._slot.ravel()[flat] - 1, t)
 
-    def _raw_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
-        """Value and gradient [per unit of the offsets] of the tricubic polynomials in ``rows``
-        of ``_coef`` (of cells or sub-cells) at the (n, 3) offsets t in them."""
-        return _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
-
     def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of
         cells or sub-cells) at the (n, 3) offsets t in them."""
-        d, grad = self._raw_rows(rows, t)
+        d, grad = _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
         length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
         return d, grad / np.maximum(length, 1e-300)[:, None]
 

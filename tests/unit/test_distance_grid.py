@@ -300,7 +300,7 @@ def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
     g = (q[boundary] - grid.origin) / grid.spacing
     cell = np.floor(g).astype(np.int64)
     coarse_row = grid._kink_cells[grid._slot.ravel()[cell @ grid._strides] - 1, 0]
-    coarse, _ = grid._raw_rows(coarse_row, g - cell)  # the polynomial T of the smooth cells
+    coarse, _ = grid._interpolate_rows(coarse_row, g - cell)  # the kink cell's own T
     assert np.abs(d[boundary] - coarse).max() < 1e-12
 
 
