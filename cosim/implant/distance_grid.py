@@ -386,10 +386,14 @@ class DistanceGrid:
         self._slot.ravel()[cells] = np.arange(self._n_kink + 1, end + 1)
         self._n_kink = end
 
-    def _classify(self, cell: NDArray[np.int64]) -> NDArray[np.int64]:
+    def _in_grid(self, cell: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """(n,) whether each of the (n, 3) cells has its whole 4³ stencil in the grid."""
+        return np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+
+    def _classify(self, cell: NDArray[np.int64]) -> None:
         """Classify the (n, 3) cells not classified yet (also those guessed beyond the band)
-        that have a full stencil in the grid; their flat indices, -1 for the others."""
-        valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        that have a full stencil in the grid."""
+        valid = self._in_grid(cell)
         flat = np.where(valid, cell @ self._strides, -1)
         state = self._cell_state.ravel()[np.maximum(flat, 0)]
         new = valid & ((state == _UNKNOWN) | (state == _FAR))
@@ -397,11 +401,10 @@ class DistanceGrid:
             self._cell_state.ravel()[flat[new]] = _UNKNOWN
             self._ensure_filled(cell[new] - 1, cell[new] + 2)
             self._smooth(np.unique(flat[new]))
-        return flat
 
     def _is_kink(self, cell: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(n,) whether each of the (n, 3) cells is a kink cell of the grid."""
-        valid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        valid = self._in_grid(cell)
         state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
         return valid & ((state == _KINK) | (state == _KINK_BAND))
 
@@ -559,7 +562,7 @@ class DistanceGrid:
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         g = (p - self.origin) / self.spacing
         cell = np.floor(g).astype(np.int64)
-        in_grid = np.all((cell >= 1) & (cell <= self.shape - 3), axis=1)
+        in_grid = self._in_grid(cell)
         cells = np.where(in_grid, cell @ self._strides, 0)  # cell 0 is _FAR
         path = _PATH[self._cell_state.ravel()[cells]]
         ready = path == _INTERPOLATE
