@@ -161,7 +161,7 @@ def femoral_radii() -> list[CaseResult]:
 
 def neutral_pose_contact() -> list[CaseResult]:
     """At the neutral pose the femur touches both dwell points and penetrates nowhere, for the
-    analytic femur and for its 1 mm triangle mesh (MeshFemur, k-d tree signed distance)."""
+    analytic femur and for its 1 mm triangle mesh (MeshFemur, the AABB tree's signed distance)."""
     rows = []
     for name in ("cr_conforming", "medial_pivot"):
         implant = build_implant(DESIGNS[name], 1e-3)
