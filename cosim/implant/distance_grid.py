@@ -58,27 +58,30 @@ The test takes the largest component of the second difference, which a kink obli
 grid shows smaller: along a cube diagonal the error per unit of the test is about 0.22 h
 instead of 3/16 h, so ``tolerance`` can be exceeded by up to about 18 % across such a kink.
 
-A kink cell is refined: the field there is T + C, with T the grid's own interpolant (the same
-polynomials as in a smooth cell, continuous across every cell) and C a correction interpolated
-on the cell's sub-grid (spacing h / SUB) from its sub-nodes, ``C = exact - T`` at a sub-node
-whose cells within one sub-spacing (1 to 8) are all kink cells and 0 otherwise. So C vanishes
-on every face where a kink cell meets a smooth one (the interpolation along the face reaches one
-sub-node beyond its edges, hence the margin), and two kink cells sample their shared face at
-the same sub-nodes with the same values: no step at a refined cell's face, which a contact
-solver would meet as a force step; C1 inside cells and sub-cells. The field does step where a
-sub-cell evaluated exactly (below) meets an interpolated one, by the sub-grid's interpolation
-error there (up to about 1-2 µm measured on the JW and DM femurs, near an open patch's rim and
-at sharp edges). A kink cell's 26 neighbours are classified before
-its sub-nodes are filled, so the values do not depend on the order of the queries. The
-sub-nodes lie on one global lattice of spacing h / SUB, stored in pages of PAGE³ allocated when
-a sub-cell first needs one of their sub-nodes: neighbouring kink cells share the sub-nodes of
-their common faces and stencil halos, each evaluated once (T there by Horner's steps in z and y
-shared over its cell's sub-node lattice, the same arithmetic as a query's). Its SUB³
-sub-cells are classified as they are reached, by the same test on the exact normals of their
-64 sub-nodes with ``max_sub_kink`` (the tolerance at spacing h / SUB, at most
-``MAX_SUB_KINK``); in a smooth sub-cell T, re-expanded in the sub-cell's offsets, and C are
-stored as one tricubic polynomial, and a query in a sub-cell that fails (the kink itself, within
-about 2 h / SUB, or the sign flip behind an open patch's rim) gets the exact distance.
+A kink cell is refined on a sub-grid of spacing h / SUB, one tricubic polynomial per
+sub-cell: the Hermite interpolant (value, gradient and mixed derivatives at the 8 corners;
+cubic Hermite ``c = H (f(0), f'(0), f(1), f'(1))`` in each direction) of data held at the
+sub-nodes. A sub-node that only kink cells hold carries the exact distance and gradient (the
+exact normal; the mixed derivatives 0, those of a facet's plane); one on a face, edge or
+corner shared with any other cell carries the value, gradient and mixed derivatives of the
+grid's interpolant T there (continuous across cells: T is C1 and its mixed first derivatives
+``Σ w'(x) w'(y) w(z) D`` are continuous too). The Hermite interpolant on a face depends on its
+4 corners' data only, and reproduces T where they are T's (a bicubic on the face, its normal
+derivative too), so the refined field meets T, value and gradient, on every face where a kink
+cell meets a smooth one, and two kink cells share their face's sub-nodes: C1 across cells,
+sub-cells and their faces, no step a contact solver would meet as a force step. Across a kink
+of angle θ the Hermite interpolant errs by up to ``HERMITE_KINK_ERROR θ h / SUB`` (about
+0.147 θ per unit spacing along a grid line, 0.151 for a kink oblique to the grid, against
+the test below). A kink cell's 26 neighbours are classified before its sub-nodes are filled,
+so the values do not depend on the order of the queries. The sub-nodes lie on one global
+lattice of spacing h / SUB, stored in pages of PAGE³ allocated when a sub-cell first needs one
+of them: neighbouring kink cells share the sub-nodes of their common faces, each evaluated
+once. The SUB³ sub-cells are classified as they are reached: a sub-cell is smooth when the
+exact normals at its 8 corners differ by at most ``max_sub_kink`` (Euclidean norm, along its
+12 edges; ``tolerance / (HERMITE_KINK_ERROR h / SUB)``, at most ``MAX_SUB_KINK``), and a query
+in one that fails (the kink itself, within about h / SUB, or the sign flip behind an open
+patch's rim) gets the exact distance. The field does step where such a sub-cell meets an
+interpolated one, by the interpolation error there (at most about the tolerance).
 
 Potential pitfalls: a faceted mesh has a kink at every edge (θ its dihedral angle), so a small
 ``tolerance`` refines most cells of a coarse mesh's band and the first queries there pay for
@@ -87,12 +90,10 @@ errors.
 Beyond the band the value is a bound, not the distance. The first queries in a new region pay
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
-sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 14 bytes per filled one, a
+sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 70 bytes per filled one, a
 smooth sub-cell 512 bytes;
 the arrays grow in place (their pages remapped, not copied).
 """
-
-from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -102,6 +103,7 @@ from cosim.implant.proximity import MeshProximity, closest_points_naive
 __all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
 
 KINK_ERROR = 3 / 16  # largest Catmull-Rom error across a kink of unit angle, unit spacing
+HERMITE_KINK_ERROR = 0.15  # the same of the sub-cells' Hermite interpolation (module docstring)
 DEFAULT_TOLERANCE = 45e-6  # [m]: max_normal_kink 0.6 at h = 0.4 mm (docs/implants.md)
 MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp edge) is exact
 
@@ -118,10 +120,12 @@ _SIGN = np.where(_CORNERS == 1, 1.0, -1.0) / 4  # trilinear gradient at the cell
 _OFFSETS = np.stack(np.meshgrid(_STENCIL, _STENCIL, _STENCIL, indexing="ij"), -1).reshape(-1, 3)
 _SUB_CELLS = np.array(list(np.ndindex(SUB, SUB, SUB)))  # a kink cell's sub-cells, row-major
 _NEIGHBOURS = np.array([o for o in np.ndindex(3, 3, 3) if o != (1, 1, 1)]) - 1
-# per sub-cell offset s along an axis, M[m, i] = C(i, m) s^(i - m) / SUB^i: the powers u^m of
-# a cubic Σ a_i x^i of the cell's offset x = (s + u) / SUB in those of the sub-cell's u
-_RESCALE = np.array([[[comb(i, m) * s ** (i - m) / SUB**i if i >= m else 0.0
-                       for i in range(4)] for m in range(4)] for s in range(SUB)])
+_EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
+                   if bin(a ^ b).count("1") == 1])  # the 12 edges of a cell, as _CORNERS pairs
+# cubic Hermite on [0, 1]: (f(0), f'(0), f(1), f'(1)) -> power-basis coefficients c_0 .. c_3
+_HERMITE = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-3.0, -2.0, 3.0, -1.0],
+                     [2.0, 1.0, -2.0, 1.0]])
+_JET = np.array(list(np.ndindex(2, 2, 2)))  # a sub-node's 8 data: ∂^(a+b+c) / ∂x^a ∂y^b ∂z^c
 # per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
 # smooth cell none of whose points the bounds can put beyond the band (interpolated like 3); 6
 # an unclassified cell whose points queried so far were all beyond the band (checked per
@@ -131,7 +135,6 @@ _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
                  dtype=np.int8)  # the query path of each cell state
-_LATTICE_CHUNK = 8192  # cells per evaluation of T on their sub-node lattices (16 MB)
 _MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
@@ -165,21 +168,31 @@ def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
     return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
 
 
-def _tricubic_lattice(coef: Array, sub: NDArray[np.int64]) -> Array:
-    """Values of the m tricubic polynomials ``coef`` (m, 64) (rows as in :func:`_tricubic`) at
-    the n cell offsets ``sub`` / SUB given by (n, 4) rows (polynomial, a, b, c), a, b, c in
-    0 .. SUB - 1: the same Horner steps as :func:`_tricubic` (its values bit for bit), those
-    in z and y once per polynomial on the whole lattice, the last one per point."""
-    s = np.arange(SUB) / SUB
-    c = coef.reshape(-1, 4, 16, 1)  # (m, power of z, 4 j + i, 1)
-    az = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))  # (m, 16, z)
-    b = az.reshape(-1, 4, 4, 1, SUB)  # (m, j, i, 1, z)
-    y = s[:, None]
-    ayz = (b[:, 0] + y * (b[:, 1] + y * (b[:, 2] + y * b[:, 3]))).ravel()  # (m, i, y, z)
-    at = sub[:, 0] * (4 * SUB * SUB) + sub[:, 2] * SUB + sub[:, 3]
-    a0, a1, a2, a3 = (ayz[at + i * SUB * SUB] for i in range(4))
-    x = s[sub[:, 1]]
-    return a0 + x * (a1 + x * (a2 + x * a3))
+def _tricubic_jets(coef: Array, t: Array) -> Array:
+    """(n, 8) derivatives ``∂^(a+b+c) P / ∂x^a ∂y^b ∂z^c`` (a, b, c in {0, 1}, column
+    ``4 a + 2 b + c``; per grid unit) of the tricubic polynomials ``coef`` (n, 64) (rows as in
+    :func:`_tricubic`) at their (n, 3) cell offsets t."""
+    powers = np.arange(4)
+
+    def basis(s):  # (n, 2, 4): the powers s^i and their derivatives i s^(i - 1)
+        return np.stack([s[:, None] ** powers,
+                         powers * s[:, None] ** np.maximum(powers - 1, 0)], axis=1)
+
+    jets = np.einsum("nkji,nai,nbj,nck->nabc", coef.reshape(-1, 4, 4, 4), basis(t[:, 0]),
+                     basis(t[:, 1]), basis(t[:, 2]))
+    return jets.reshape(-1, 8)
+
+
+def _hermite(data: Array) -> Array:
+    """(m, 64) power-basis coefficients (rows as in :func:`_tricubic`) of the tricubic Hermite
+    interpolants on the unit cube of (m, 8, 8) data: per corner (``_CORNERS`` order) its 8
+    derivatives (``_JET`` order, per unit of the cube's side): in each direction the cubic
+    ``Σ c_m t^m`` with ``c = _HERMITE (f(0), f'(0), f(1), f'(1))``."""
+    v = data.reshape(-1, 2, 2, 2, 2, 2, 2).transpose(0, 1, 4, 2, 5, 3, 6).reshape(-1, 4, 4, 4)
+    v = np.einsum("ia,najk->nijk", _HERMITE, v)
+    v = np.einsum("jb,nibk->nijk", _HERMITE, v)
+    v = np.einsum("kc,nijc->nijk", _HERMITE, v)
+    return v.transpose(0, 3, 2, 1).reshape(-1, 64)
 
 
 class DistanceGrid:
@@ -208,7 +221,7 @@ class DistanceGrid:
         self.spacing = float(spacing)
         self.tolerance = float(tolerance)
         self.max_normal_kink = tolerance / (KINK_ERROR * spacing)
-        self.max_sub_kink = min(MAX_SUB_KINK, tolerance / (KINK_ERROR * spacing / SUB))
+        self.max_sub_kink = min(MAX_SUB_KINK, tolerance / (HERMITE_KINK_ERROR * spacing / SUB))
         lo = exact.vertices.min(axis=0) - pad - 2 * spacing
         hi = exact.vertices.max(axis=0) + pad + 2 * spacing
         n_blocks = np.ceil((hi - lo) / (spacing * BLOCK)).astype(np.int64)
@@ -249,7 +262,7 @@ class DistanceGrid:
         self._n_pages = 0
         self._sub_index = np.empty((0, PAGE**3), dtype=np.int32)
         self._n_sub_nodes = 0
-        self._sub_values = np.empty(0)
+        self._sub_data = np.empty((0, 8))
         self._sub_normals = np.empty((0, 3), dtype=np.float16)
         # the coarse level: every COARSE-th node, filled in blocks of BLOCK nodes too
         n_coarse_blocks = np.ceil((self.shape // COARSE + 1) / BLOCK).astype(np.int64)
@@ -300,9 +313,8 @@ class DistanceGrid:
 
     def _far_field(self, p: Array) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
         """Lipschitz bounds of the distance at each point, ``max_c d_c - |p - c|`` and
-        ``min_c d_c + |p - c|`` over the 8 corner nodes c of its coarse cell, the unit gradient
-        of their trilinear interpolant at the cell centre, and which points the coarse level
-        covers; (n,), (n,), (n, 3), (n,)."""
+        ``min_c d_c + |p - c|`` over the 8 corner nodes c of its coarse cell, those corners'
+        values d_c, and which points the coarse level covers; (n,), (n,), (n, 8), (n,)."""
         cells = self.shape // COARSE  # coarse cells per axis
         g = (p - self.origin) / (COARSE * self.spacing)
         cell = np.floor(g).astype(np.int64)
@@ -315,11 +327,12 @@ class DistanceGrid:
             self._ensure_filled(cell[new], cell[new] + 1, coarse=True)
             self._coarse_ready.ravel()[base[new]] = True
         dc = self._coarse.ravel()[base[:, None] + self._coarse_offsets[None]]  # (n, 8)
-        diff = (g - cell)[:, None, :] - _CORNERS[None]
-        reach = np.sqrt((diff * diff).sum(axis=2)) * (COARSE * self.spacing)  # |p - c|
-        grad = dc @ _SIGN
-        grad /= np.maximum(np.linalg.norm(grad, axis=1), 1e-300)[:, None]
-        return (dc - reach).max(axis=1), (dc + reach).min(axis=1), grad, covered
+        f = (g - cell) * (COARSE * self.spacing)  # offsets in the coarse cell [m]
+        side = (COARSE * self.spacing) - f
+        sq = np.stack([f * f, side * side], axis=2)  # (n, 3, 2): to the corners 0 and 1
+        reach = np.sqrt(sq[:, 0, :, None, None] + sq[:, 1, None, :, None]
+                        + sq[:, 2, None, None, :]).reshape(-1, 8)  # |p - c|, _CORNERS order
+        return (dc - reach).max(axis=1), (dc + reach).min(axis=1), dc, covered
 
     def _smooth(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(n,) whether the interpolation may be used in each cell (flat node index of its
@@ -408,32 +421,38 @@ class DistanceGrid:
         state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
         return valid & ((state == _KINK) | (state == _KINK_BAND))
 
-    def _corrections(self, index: NDArray[np.int64], exact: Array) -> Array:
-        """The correction of sub-nodes (n, 3) sub-grid indices (spacing h / SUB) with exact
-        distances ``exact``: ``exact - T`` (T the grid's interpolant, continuous across cells)
-        where every cell within one sub-spacing of the sub-node (1 to 8) is a kink cell, else
-        0, so that the corrected field is continuous where a kink cell meets a smooth one: on
-        their shared face the interpolation of C along the face reaches one sub-node beyond
-        the face's edges, into the cells across them."""
-        hold = index // SUB  # the cell holding it, and those within one sub-spacing, per axis
-        lo, hi = -((SUB + 1 - index) // SUB), (index + 1) // SUB
-        everywhere = self._is_kink(hold)
-        near = np.flatnonzero(everywhere & np.any(lo != hi, axis=1))  # others are near these
+    def _node_data(self, index: NDArray[np.int64], d: Array, normal: Array) -> Array:
+        """(n, 8) Hermite data (``_JET`` order, per sub-spacing) of the sub-nodes at (n, 3)
+        sub-grid indices (spacing h / SUB) with exact distances d and normals: the exact
+        value and gradient (the normal; mixed derivatives 0, those of a facet's plane) where
+        every cell holding the sub-node (1 to 8) is a kink cell, else those of the grid's
+        interpolant T (its lowest cell's polynomial; T's value, gradient and mixed derivatives
+        are continuous across cells), so that the refined field meets T with its value and
+        gradient on every face where a kink cell meets another cell."""
+        hi = index // SUB  # the cells holding the sub-node: lo or hi per axis
+        lo = hi - (index % SUB == 0)
+        exact = self._is_kink(hi)
+        shared = np.flatnonzero(exact & np.any(lo != hi, axis=1))
         for pick in _CORNERS:
-            everywhere[near] &= self._is_kink(np.where(pick == 1, hi[near], lo[near]))
-        out = np.zeros(len(index))
-        i = np.flatnonzero(everywhere)
-        if len(i):
-            rows = self._kink_cells[self._slot.ravel()[hold[i] @ self._strides] - 1, 0]
-            rows, inverse = np.unique(rows, return_inverse=True)  # few cells, many sub-nodes
-            sub = np.column_stack([inverse, index[i] - hold[i] * SUB])  # T's cell, offsets x SUB
-            coarse = np.empty(len(i))
-            for lo in range(0, len(rows), _LATTICE_CHUNK):  # T on the cells' sub-node lattices
-                sel = np.flatnonzero((inverse >= lo) & (inverse < lo + _LATTICE_CHUNK))
-                coarse[sel] = _tricubic_lattice(self._coef[rows[lo:lo + _LATTICE_CHUNK]],
-                                                sub[sel] - [lo, 0, 0, 0])
-            out[i] = exact[i] - coarse
-        return out
+            exact[shared] &= self._is_kink(np.where(pick == 1, hi[shared], lo[shared]))
+        data = np.zeros((len(index), 8))
+        data[:, 0] = d
+        data[:, [4, 2, 1]] = normal * (self.spacing / SUB)
+        b = np.flatnonzero(~exact)
+        if len(b):
+            cell = np.where(self._in_grid(lo[b])[:, None], lo[b], hi[b])  # in the grid
+            rows = self._coef_rows(cell @ self._strides)
+            jets = _tricubic_jets(self._coef[rows], index[b] / SUB - cell)
+            data[b] = jets / float(SUB) ** _JET.sum(axis=1)  # per grid unit -> per sub-spacing
+        return data
+
+    def _coef_rows(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Rows in ``_coef`` of the polynomials of classified cells (flat lower-corner
+        indices)."""
+        state = self._cell_state.ravel()[flat]
+        slot = self._slot.ravel()[flat] - 1
+        kink = (state == _KINK) | (state == _KINK_BAND)
+        return np.where(kink, self._kink_cells[np.where(kink, slot, 0), 0], slot)
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
                   ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
@@ -509,47 +528,35 @@ class DistanceGrid:
         return d, normal
 
     def _classify_sub_cells(self, keys: NDArray[np.int64]) -> None:
-        """Classify the sub-cells ``row * SUB³ + sub`` of sub-grids: fill their 64 sub-nodes
-        (the exact normal and the correction of :meth:`_corrections`: the same point always
-        gets the same value), apply the kink test to the exact normals, and store the
-        coefficients of the smooth ones' corrections."""
+        """Classify the sub-cells ``row * SUB³ + sub`` of sub-grids: fill their 8 corner
+        sub-nodes (the exact normal and the data of :meth:`_node_data`: the same point always
+        gets the same values), apply the kink test to the exact normals (the largest
+        difference along the 12 edges), and store the Hermite polynomials of the smooth
+        ones."""
         row, sub = np.divmod(keys, SUB**3)
         corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[row], 1],
                                            tuple(self.shape)), 1)
-        index = (corner * SUB + _SUB_CELLS[sub])[:, None, :] + _OFFSETS[None]  # (m, 64, 3)
+        index = (corner * SUB + _SUB_CELLS[sub])[:, None, :] + _CORNERS[None]  # (m, 8, 3)
         slot = self._sub_nodes(index)  # into _sub_index.ravel()
-        node = self._sub_index.ravel()[slot] - 1  # into _sub_values, -1 not filled
+        node = self._sub_index.ravel()[slot] - 1  # into _sub_data, -1 not filled
         empty = node < 0
         need, first = np.unique(slot[empty], return_index=True)
         if len(need):
             index = index[empty][first]  # on the sub-grid: one value per point
             d, n = self.exact.signed_distance(self.origin + index * (self.spacing / SUB))
             end = self._n_sub_nodes + len(need)
-            self._grow("_sub_values", end, least=16384)
+            self._grow("_sub_data", end, least=16384)
             self._grow("_sub_normals", end, least=16384)
-            self._sub_values[self._n_sub_nodes:end] = self._corrections(index, d)
+            self._sub_data[self._n_sub_nodes:end] = self._node_data(index, d, n)
             self._sub_normals[self._n_sub_nodes:end] = n
             self._sub_index.ravel()[need] = np.arange(self._n_sub_nodes + 1, end + 1)
             self._n_sub_nodes = end
             node = self._sub_index.ravel()[slot] - 1
-        nrm = self._sub_normals[node].reshape(-1, 4, 4, 4, 3)
-        kink = np.zeros(len(keys))
-        for axis in (1, 2, 3):
-            second = np.diff(nrm, n=2, axis=axis)
-            kink = np.maximum(kink, np.abs(second).reshape(len(keys), -1).max(axis=1))
-        smooth = kink <= self.max_sub_kink
-        coef = self._sub_values[node[smooth]].reshape(-1, 4, 4, 4)
-        for axis in (1, 2, 3):
-            coef = _catmull_rom(coef, axis)
-        coef = coef.transpose(0, 3, 2, 1)  # (m, z, y, x) powers of the sub-cell offsets
-        # + the cell's polynomial T in the sub-cell's offsets: one polynomial of T + correction
-        s = _SUB_CELLS[sub[smooth]]
-        t = self._coef[self._kink_cells[self._sub_owner[row[smooth]], 0]].reshape(-1, 4, 4, 4)
-        t = np.einsum("nzyi,nmi->nzym", t, _RESCALE[s[:, 0]])
-        t = np.einsum("nziy,nmi->nzmy", t, _RESCALE[s[:, 1]])
-        t = np.einsum("nizy,nmi->nmzy", t, _RESCALE[s[:, 2]])
+        nrm = self._sub_normals[node].astype(np.float64)  # (m, 8, 3)
+        turn = nrm[:, _EDGES[:, 0]] - nrm[:, _EDGES[:, 1]]
+        smooth = np.sqrt((turn * turn).sum(axis=2)).max(axis=1) <= self.max_sub_kink
         slot = np.full(len(keys), -1, dtype=np.int32)
-        slot[smooth] = self._append_coef((coef + t).reshape(-1, 64))
+        slot[smooth] = self._append_coef(_hermite(self._sub_data[node[smooth]]))
         self._sub_slot.ravel()[keys] = slot
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:
@@ -613,11 +620,12 @@ class DistanceGrid:
         d[far] = box[far]
         rest = np.flatnonzero(~far if skip is None else ~far & ~skip)
         if len(rest):
-            lower, upper, grad, covered = self._far_field(p[rest])
+            lower, upper, dc, covered = self._far_field(p[rest])
             decided = covered & ((lower > self.band) | (upper < -self.band))
             sel = rest[decided]
             d[sel] = np.where(lower[decided] > self.band, lower[decided], upper[decided])
-            normal[sel] = grad[decided]
+            grad = dc[decided] @ _SIGN  # the trilinear gradient at the coarse cell's centre
+            normal[sel] = grad / np.maximum(np.linalg.norm(grad, axis=1), 1e-300)[:, None]
             far[sel] = True
         return d, normal, far
 

@@ -16,8 +16,9 @@ from cosim.implant.distance_grid import (
     SUB,
     DistanceGrid,
     _catmull_rom,
+    _hermite,
     _tricubic,
-    _tricubic_lattice,
+    _tricubic_jets,
     signed_distance_naive,
 )
 from cosim.implant.mesh_femur import MeshFemur
@@ -276,39 +277,53 @@ def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distanc
 
 
 def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
-    """At a sub-node that only kink cells hold, interpolant + correction is the exact distance
-    (to roundoff: the correction interpolates exact - T there); at one on a face shared with a
-    smooth cell, it is the smooth cell's interpolant (the correction vanishes)."""
-    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=2e-6)
+    """At a sub-node that only kink cells hold, the refined field is the exact distance and
+    its normal the exact normal (to roundoff: the Hermite interpolant takes the exact value
+    and gradient there); at one on a face shared with another cell, it is the grid's
+    interpolant T, value and normal (the kink cell's own polynomial)."""
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=6e-6)
     p = _near_points(femur, 300, 0.6e-3, seed=21)
     grid.signed_distance(p)
-    rows = np.flatnonzero((grid._sub_slot[:grid._n_sub] != 0).any(axis=1))[:40]
+    rows = np.flatnonzero((grid._sub_slot[:grid._n_sub] != 0).any(axis=1))
     corner = np.stack(np.unravel_index(grid._kink_cells[grid._sub_owner[rows], 1],
                                        tuple(grid.shape)), 1)
-    local = np.stack(np.meshgrid(*[np.arange(SUB)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    beside = grid._cell_state.ravel()[(corner[:, None] + np.vstack([np.eye(3, dtype=int),
+                                                                   -np.eye(3, dtype=int)]))
+                                      @ grid._strides]
+    smooth_beside = np.isin(beside, (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)).any(axis=1)
+    corner = np.concatenate([corner[smooth_beside][:30], corner[~smooth_beside][:10]])
+    local = np.stack(np.meshgrid(*[np.arange(SUB + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
     index = (corner[:, None, :] * SUB + local[None]).reshape(-1, 3)  # sub-nodes of those cells
     q = grid.origin + index * (grid.spacing / SUB)
+    d, n = grid.signed_distance(q)
     state, kink, exact = _path_of(grid, q)
-    d, _ = grid.signed_distance(q)
-    truth, _ = femur.signed_distance(q)
-    correction = grid._corrections(index, truth)
-    inner = kink & ~exact & (correction != 0)
+    truth, n_truth = femur.signed_distance(q)
+    held_by_kinks = np.ones(len(index), dtype=bool)  # every cell holding the sub-node a kink
+    for offset in np.ndindex(2, 2, 2):
+        on_face = index % SUB == 0
+        cell = index // SUB - np.where(on_face, offset, 0)
+        held = grid._cell_state.ravel()[cell @ grid._strides]
+        held_by_kinks &= (held == _KINK) | (held == _KINK_BAND)
+    inner = kink & ~exact & held_by_kinks
     assert inner.sum() >= 200
     assert np.abs(d[inner] - truth[inner]).max() < 1e-12
-    boundary = kink & ~exact & (correction == 0) & np.any(index % SUB == 0, axis=1)
+    assert np.abs(n[inner] - n_truth[inner]).max() < 1e-9
+    boundary = kink & ~exact & ~held_by_kinks
     assert boundary.sum() >= 20
     g = (q[boundary] - grid.origin) / grid.spacing
     cell = np.floor(g).astype(np.int64)
     coarse_row = grid._kink_cells[grid._slot.ravel()[cell @ grid._strides] - 1, 0]
-    coarse, _ = grid._interpolate_rows(coarse_row, g - cell)  # the kink cell's own T
+    coarse, n_coarse = grid._interpolate_rows(coarse_row, g - cell)  # the kink cell's own T
     assert np.abs(d[boundary] - coarse).max() < 1e-12
+    assert np.abs(n[boundary] - n_coarse).max() < 1e-9
 
 
 def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     """Across every face where a kink cell meets a smooth one, at points 0.1 nm either side
     of it all over the face (its edges and corners included, where the correction's stencil
     reaches into the cells across the edge), the distance differs by no more than |∇d| times
-    the 0.2 nm apart: no step, which a contact solver would meet as a force step (sub-cells
+    the 0.2 nm apart, and the normal hardly turns: no step, which a contact solver would meet
+as a force step, and no kink in the field (sub-cells
     evaluated exactly, at the rim's sign flip, left out: there the step is the sub-grid's
     interpolation error)."""
     grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=10e-6)
@@ -319,7 +334,7 @@ def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     corner = np.stack(np.unravel_index(kinks, tuple(grid.shape)), axis=1)
     smooth = (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)
     along = np.r_[0.0, 0.004, 0.06, 0.125, 0.13, rng.random(6), 0.87, 0.875, 0.94, 0.996]
-    worst, faces, points = 0.0, 0, 0
+    worst, turn, faces, points = 0.0, 0.0, 0, 0
     for c in corner[rng.permutation(len(corner))]:
         for axis in range(3):
             for side in (0, 1):
@@ -333,18 +348,20 @@ def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
                 on = grid.origin + (c + t) * grid.spacing
                 gap = np.eye(3)[axis] * 1e-10
                 inner, outer = on - gap * (1 if side else -1), on + gap * (1 if side else -1)
-                d_in, _ = grid.signed_distance(inner)
-                d_out, _ = grid.signed_distance(outer)
+                d_in, n_in = grid.signed_distance(inner)
+                d_out, n_out = grid.signed_distance(outer)
                 keep = ~(_path_of(grid, inner)[2] | _path_of(grid, outer)[2])
                 if keep.sum() == 0:
                     continue
                 worst = max(worst, float(np.abs(d_in - d_out)[keep].max()))
+                turn = max(turn, float(np.abs(n_in - n_out)[keep].max()))
                 faces += 1
                 points += int(keep.sum())
         if faces >= 40:
             break
     assert faces >= 40 and points >= 5000
     assert worst < 1e-9  # |∇d| 2e-10 m at most with |∇d| ≈ 1; a step was 1e-7 to 7e-7 m
+    assert turn < 1e-4  # C1: the normal turns by the Hessian times 2e-10 m
 
 
 def _shell_points(proximity, n, seed):
@@ -404,16 +421,29 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
 
 
 
-def test_sub_node_lattice_values_are_the_cell_polynomials_bit_for_bit():
-    """The grid's interpolant T evaluated at sub-nodes from its Horner steps in z and y shared
-    over each cell's sub-node lattice (offsets a / SUB) takes the same steps as the per-point
-    evaluation: the same values to the last bit (the corrections of shared sub-nodes must not
-    depend on how they are computed)."""
+def test_hermite_data_of_a_tricubic_give_it_back():
+    """The jets of a tricubic polynomial at the 8 corners of its cell (value and mixed first
+    derivatives, :func:`_tricubic_jets`) are the data of its tricubic Hermite interpolant
+    (:func:`_hermite`), which reproduces it: the same 64 coefficients; and the jets' first
+    derivatives are the gradient of :func:`_tricubic` (its mixed ones central differences of
+    it)."""
     rng = np.random.default_rng(3)
-    coef = rng.normal(size=(20, 64)) * 1e-3
-    sub = np.column_stack([rng.integers(0, 20, 3000), rng.integers(0, SUB, (3000, 3))])
-    d, _ = _tricubic(np.ascontiguousarray(coef[sub[:, 0]].T), sub[:, 1:] / SUB)
-    assert np.array_equal(_tricubic_lattice(coef, sub), d)
+    coef = rng.normal(size=(20, 64))
+    corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float)
+    jets = _tricubic_jets(np.repeat(coef, 8, axis=0), np.tile(corners, (20, 1)))
+    assert np.abs(_hermite(jets.reshape(20, 8, 8)) - coef).max() < 1e-12
+    t = rng.random((20, 3))
+    jets = _tricubic_jets(coef, t)
+    value, grad = _tricubic(np.ascontiguousarray(coef.T), t)
+    assert np.abs(jets[:, 0] - value).max() < 1e-12
+    assert np.abs(jets[:, [4, 2, 1]] - grad).max() < 1e-12
+    e = 1e-5
+    for column, (a, b) in ((6, (0, 1)), (5, (0, 2)), (3, (1, 2))):  # ∂xy, ∂xz, ∂yz
+        step = np.zeros(3)
+        step[b] = e
+        fd = (_tricubic(np.ascontiguousarray(coef.T), t + step)[1][:, a]
+              - _tricubic(np.ascontiguousarray(coef.T), t - step)[1][:, a]) / (2 * e)
+        assert np.abs(jets[:, column] - fd).max() < 1e-6
 
 
 def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
