@@ -98,6 +98,7 @@ the arrays grow in place (their pages remapped, not copied).
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cosim.implant.grid_kernels import lipschitz_bounds, tricubic_rows
 from cosim.implant.proximity import MeshProximity, closest_points_naive
 
 __all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
@@ -127,15 +128,16 @@ _HERMITE = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-3.0, -2.0, 3.
                      [2.0, 1.0, -2.0, 1.0]])
 _JET = np.array(list(np.ndindex(2, 2, 2)))  # a sub-node's 8 data: ∂^(a+b+c) / ∂x^a ∂y^b ∂z^c
 # per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
-# smooth cell none of whose points the bounds can put beyond the band (interpolated like 3); 6
-# an unclassified cell whose points queried so far were all beyond the band (checked per
-# point); the points of 1, 2 and 6 get the bounds first, then 1 the interpolation, 2 the
-# sub-grid
-_UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR = range(7)
+# smooth cell none of whose points the bounds can put beyond the band (interpolated like 3), 7
+# such a kink cell (its sub-grid, like 4); 6 an unclassified cell whose points queried so far
+# were all beyond the band (checked per point); the points of 1, 2 and 6 get the bounds
+# first, then 1 the interpolation, 2 the sub-grid
+_UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR, _KINK_NEAR = range(8)
+_KINKS = (_KINK, _KINK_BAND, _KINK_NEAR)
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
-_PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND],
-                 dtype=np.int8)  # the query path of each cell state
-_MARGIN = 1e-9  # [m] a cell is promoted to 5 or 6 only this far clear of the band's edge
+_PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND,
+                  _IN_KINK], dtype=np.int8)  # the query path of each cell state
+_MARGIN = 1e-9  # [m] a cell is promoted to 5, 6 or 7 only this far clear of the band's edge
 Array = NDArray[np.float64]
 
 
@@ -148,30 +150,10 @@ def _catmull_rom(v: Array, axis: int) -> Array:
                                  0.5 * (d - a) + 1.5 * (b - c)]), 0, axis)
 
 
-def _tricubic(coef: Array, t: Array) -> tuple[Array, Array]:
-    """Value (n,) and gradient (n, 3) [per grid unit] of ``Σ a_ijk x^i y^j z^k`` at the (n, 3)
-    cell offsets t = (x, y, z), by Horner's rule; ``coef`` (64, n) holds a_ijk in row
-    ``16 k + 4 j + i`` (one point per column: long contiguous rows for the vector arithmetic)."""
-    x, y, z = t[:, 0], t[:, 1], t[:, 2]
-    c0, c1, c2, c3 = coef[:16], coef[16:32], coef[32:48], coef[48:]
-    az = c0 + z * (c1 + z * (c2 + z * c3))  # (16, n) over (j, i)
-    adz = c1 + z * (2.0 * c2 + 3.0 * z * c3)
-    b0, b1, b2, b3 = az[:4], az[4:8], az[8:12], az[12:]
-    ayz = b0 + y * (b1 + y * (b2 + y * b3))  # (4, n) over i
-    ady = b1 + y * (2.0 * b2 + 3.0 * y * b3)
-    adz = adz[:4] + y * (adz[4:8] + y * (adz[8:12] + y * adz[12:]))
-
-    def along_x(a):
-        return a[0] + x * (a[1] + x * (a[2] + x * a[3]))
-
-    gx = ayz[1] + x * (2.0 * ayz[2] + 3.0 * x * ayz[3])
-    return along_x(ayz), np.stack([gx, along_x(ady), along_x(adz)], axis=1)
-
-
 def _tricubic_jets(coef: Array, t: Array) -> Array:
     """(n, 8) derivatives ``∂^(a+b+c) P / ∂x^a ∂y^b ∂z^c`` (a, b, c in {0, 1}, column
     ``4 a + 2 b + c``; per grid unit) of the tricubic polynomials ``coef`` (n, 64) (rows as in
-    :func:`_tricubic`) at their (n, 3) cell offsets t."""
+    :func:`~cosim.implant.grid_kernels.tricubic_rows`) at their (n, 3) cell offsets t."""
     powers = np.arange(4)
 
     def basis(s):  # (n, 2, 4): the powers s^i and their derivatives i s^(i - 1)
@@ -184,7 +166,7 @@ def _tricubic_jets(coef: Array, t: Array) -> Array:
 
 
 def _hermite(data: Array) -> Array:
-    """(m, 64) power-basis coefficients (rows as in :func:`_tricubic`) of the tricubic Hermite
+    """(m, 64) power-basis coefficients (rows as in ``tricubic_rows``) of the tricubic Hermite
     interpolants on the unit cube of (m, 8, 8) data: per corner (``_CORNERS`` order) its 8
     derivatives (``_JET`` order, per unit of the cube's side): in each direction the cubic
     ``Σ c_m t^m`` with ``c = _HERMITE (f(0), f'(0), f(1), f'(1))``."""
@@ -327,12 +309,9 @@ class DistanceGrid:
             self._ensure_filled(cell[new], cell[new] + 1, coarse=True)
             self._coarse_ready.ravel()[base[new]] = True
         dc = self._coarse.ravel()[base[:, None] + self._coarse_offsets[None]]  # (n, 8)
-        f = (g - cell) * (COARSE * self.spacing)  # offsets in the coarse cell [m]
-        side = (COARSE * self.spacing) - f
-        sq = np.stack([f * f, side * side], axis=2)  # (n, 3, 2): to the corners 0 and 1
-        reach = np.sqrt(sq[:, 0, :, None, None] + sq[:, 1, None, :, None]
-                        + sq[:, 2, None, None, :]).reshape(-1, 8)  # |p - c|, _CORNERS order
-        return (dc - reach).max(axis=1), (dc + reach).min(axis=1), dc, covered
+        side = COARSE * self.spacing
+        lower, upper = lipschitz_bounds(dc, (g - cell) * side, side)
+        return lower, upper, dc, covered
 
     def _smooth(self, flat: NDArray[np.int64]) -> NDArray[np.bool_]:
         """(n,) whether the interpolation may be used in each cell (flat node index of its
@@ -419,7 +398,7 @@ class DistanceGrid:
         """(n,) whether each of the (n, 3) cells is a kink cell of the grid."""
         valid = self._in_grid(cell)
         state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
-        return valid & ((state == _KINK) | (state == _KINK_BAND))
+        return valid & np.isin(state, _KINKS)
 
     def _node_data(self, index: NDArray[np.int64], d: Array, normal: Array) -> Array:
         """(n, 8) Hermite data (``_JET`` order, per sub-spacing) of the sub-nodes at (n, 3)
@@ -451,7 +430,7 @@ class DistanceGrid:
         indices)."""
         state = self._cell_state.ravel()[flat]
         slot = self._slot.ravel()[flat] - 1
-        kink = (state == _KINK) | (state == _KINK_BAND)
+        kink = np.isin(state, _KINKS)
         return np.where(kink, self._kink_cells[np.where(kink, slot, 0), 0], slot)
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
@@ -667,21 +646,22 @@ class DistanceGrid:
         path's points (flat lower-corner indices of their cells, in the grid) and which of
         them the bounds decided (``far``): an unclassified cell all of whose points were
         beyond the band becomes _FAR (a guess checked per point: a wrong one costs a general
-        query, and the cell is then classified), a smooth cell none of whose points the
-        bounds can put beyond the band _SMOOTH_NEAR (proven, below, so that its points get
-        the interpolation the general path gives them).
+        query, and the cell is then classified), a smooth or kink cell none of whose points
+        the bounds can put beyond the band _SMOOTH_NEAR or _KINK_NEAR (proven, below, so that
+        its points get the interpolation or the sub-grid the general path gives them).
 
-        Proof for _SMOOTH_NEAR: a point of the cell lies in the cell's box B (up to rounding,
-        covered by ``_MARGIN``) and in a coarse cell C, one of the at most 2 per axis that B
-        touches; then ``lower <= max_c (d_c - dist(c, B))`` and ``upper >= min_c (d_c +
-        dist(c, B))`` over C's corners c, and the box distance is at most its largest value
-        at B's corners (it is convex)."""
+        Proof for _SMOOTH_NEAR and _KINK_NEAR: a point of the cell lies in the cell's box B
+        (up to rounding, covered by ``_MARGIN``) and in a coarse cell C, one of the at most 2
+        per axis that B touches; then ``lower <= max_c (d_c - dist(c, B))`` and
+        ``upper >= min_c (d_c + dist(c, B))`` over C's corners c, and the box distance is at
+        most its largest value at B's corners (it is convex)."""
         cells, mixed = np.unique(flat, return_inverse=True)
         n_near = np.bincount(mixed.ravel(), ~far, minlength=len(cells))
         state = self._cell_state.ravel()[cells]
         guess = cells[(state == _UNKNOWN) & (n_near == 0)]
         self._cell_state.ravel()[guess] = _FAR
-        cells = cells[state == _SMOOTH]
+        kink = state[(state == _SMOOTH) | (state == _KINK)] == _KINK
+        cells = cells[(state == _SMOOTH) | (state == _KINK)]
         if len(cells) == 0:
             return
         n = np.stack(np.unravel_index(cells, tuple(self.shape)), axis=1)  # (m, 3) fine index
@@ -707,7 +687,7 @@ class DistanceGrid:
             # a candidate outside the coarse level never decides (``covered``)
             near &= ~inside | known & ((dc - dist).max(axis=1) <= band - _MARGIN) \
                 & ((dc + dist).min(axis=1) >= -band + _MARGIN)
-        self._cell_state.ravel()[cells[near]] = _SMOOTH_NEAR
+        self._cell_state.ravel()[cells[near]] = np.where(kink[near], _KINK_NEAR, _SMOOTH_NEAR)
 
     def _interpolate(self, flat: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Cubic convolution of the 64 nodes around each point (flat lower-corner index of a
@@ -718,9 +698,8 @@ class DistanceGrid:
     def _interpolate_rows(self, rows: NDArray[np.int64], t: Array) -> tuple[Array, Array]:
         """Value and unit gradient of the tricubic polynomials in ``rows`` of ``_coef`` (of
         cells or sub-cells) at the (n, 3) offsets t in them."""
-        d, grad = _tricubic(np.ascontiguousarray(self._coef[rows].T), t)
-        length = np.sqrt(np.einsum("ij,ij->i", grad, grad))
-        return d, grad / np.maximum(length, 1e-300)[:, None]
+        return tricubic_rows(self._coef, rows.astype(np.int64, copy=False),
+                             np.ascontiguousarray(t))
 
 
 def signed_distance_naive(exact: MeshProximity, points: ArrayLike, chunk: int = 16) -> Array:

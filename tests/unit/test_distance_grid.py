@@ -9,6 +9,7 @@ from cosim.implant.distance_grid import (
     _FAR,
     _KINK,
     _KINK_BAND,
+    _KINK_NEAR,
     _SMOOTH,
     _SMOOTH_BAND,
     _SMOOTH_NEAR,
@@ -17,10 +18,10 @@ from cosim.implant.distance_grid import (
     DistanceGrid,
     _catmull_rom,
     _hermite,
-    _tricubic,
     _tricubic_jets,
     signed_distance_naive,
 )
+from cosim.implant.grid_kernels import lipschitz_bounds, tricubic_rows
 from cosim.implant.mesh_femur import MeshFemur
 from cosim.implant.proximity import MeshProximity
 
@@ -66,7 +67,12 @@ def _cell_coefficients(v):
     coef = v
     for axis in (1, 2, 3):
         coef = _catmull_rom(coef, axis)
-    return np.ascontiguousarray(coef.transpose(0, 3, 2, 1).reshape(-1, 64).T)
+    return np.ascontiguousarray(coef.transpose(0, 3, 2, 1).reshape(-1, 64))
+
+
+def _tricubic(coef, t):
+    """Value and gradient of the (n, 64) polynomials at their (n, 3) offsets."""
+    return tricubic_rows(coef, np.arange(len(coef)), t, False)
 
 
 def test_cell_polynomial_is_the_cubic_convolution_and_reproduces_quadratics():
@@ -241,7 +247,7 @@ def _path_of(grid, p):
     cell = np.floor(g).astype(np.int64)
     flat = cell @ grid._strides
     state = grid._cell_state.ravel()[flat]
-    kink = (state == _KINK) | (state == _KINK_BAND)
+    kink = np.isin(state, (_KINK, _KINK_BAND, _KINK_NEAR))
     exact = np.zeros(len(p), dtype=bool)
     sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
     sub_grid = grid._kink_cells[grid._slot.ravel()[flat[kink]] - 1, 2]
@@ -303,7 +309,7 @@ def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
         on_face = index % SUB == 0
         cell = index // SUB - np.where(on_face, offset, 0)
         held = grid._cell_state.ravel()[cell @ grid._strides]
-        held_by_kinks &= (held == _KINK) | (held == _KINK_BAND)
+        held_by_kinks &= np.isin(held, (_KINK, _KINK_BAND, _KINK_NEAR))
     inner = kink & ~exact & held_by_kinks
     assert inner.sum() >= 200
     assert np.abs(d[inner] - truth[inner]).max() < 1e-12
@@ -383,15 +389,17 @@ def _cell_points(grid, flat, per_cell, rng):
 def test_promoted_cells_keep_the_general_paths_values(femur):
     """Near the band's edge, once the general path has seen a cell's points, a smooth cell
     that the bounds cannot put beyond the band becomes _SMOOTH_NEAR (interpolated with no
-    far-field test) and an unclassified cell all of whose points were beyond it _FAR (the
-    bounds alone). The values stay bit for bit those of a fresh grid's general path, and at
-    random points of every _SMOOTH_NEAR cell the box and coarse bounds decide none (the proof
+    far-field test), such a kink cell _KINK_NEAR (its sub-grid with no far-field test), and
+    an unclassified cell all of whose points were beyond it _FAR (the bounds alone). The
+    values stay bit for bit those of a fresh grid's general path, and at random points of
+    every _SMOOTH_NEAR and _KINK_NEAR cell the box and coarse bounds decide none (the proof
     behind skipping them)."""
     p = _shell_points(femur, 3000, seed=11)
     grid = DistanceGrid(femur, spacing=0.5e-3)
     first, _ = grid.signed_distance(p)
-    states = np.bincount(grid._cell_state.ravel(), minlength=7)
+    states = np.bincount(grid._cell_state.ravel(), minlength=8)
     assert states[_SMOOTH_NEAR] >= 50 and states[_FAR] >= 50 and states[_SMOOTH] >= 10
+    assert states[_KINK_NEAR] >= 10
     again, _ = grid.signed_distance(p[::-1])
     assert np.array_equal(again[::-1], first)
     fresh = DistanceGrid(femur, spacing=0.5e-3)
@@ -400,7 +408,7 @@ def test_promoted_cells_keep_the_general_paths_values(femur):
     for chunk in np.array_split(order, 5):
         d_fresh[chunk] = fresh.signed_distance(p[chunk])[0]
     assert np.array_equal(d_fresh, first)
-    near = np.flatnonzero(grid._cell_state.ravel() == _SMOOTH_NEAR)
+    near = np.flatnonzero(np.isin(grid._cell_state.ravel(), (_SMOOTH_NEAR, _KINK_NEAR)))
     q = _cell_points(grid, near, 8, np.random.default_rng(13))
     _, _, decided = grid._bounds(q)
     assert not decided.any()
@@ -434,15 +442,15 @@ def test_hermite_data_of_a_tricubic_give_it_back():
     assert np.abs(_hermite(jets.reshape(20, 8, 8)) - coef).max() < 1e-12
     t = rng.random((20, 3))
     jets = _tricubic_jets(coef, t)
-    value, grad = _tricubic(np.ascontiguousarray(coef.T), t)
+    value, grad = _tricubic(coef, t)
     assert np.abs(jets[:, 0] - value).max() < 1e-12
     assert np.abs(jets[:, [4, 2, 1]] - grad).max() < 1e-12
     e = 1e-5
     for column, (a, b) in ((6, (0, 1)), (5, (0, 2)), (3, (1, 2))):  # ∂xy, ∂xz, ∂yz
         step = np.zeros(3)
         step[b] = e
-        fd = (_tricubic(np.ascontiguousarray(coef.T), t + step)[1][:, a]
-              - _tricubic(np.ascontiguousarray(coef.T), t - step)[1][:, a]) / (2 * e)
+        fd = (_tricubic(coef, t + step)[1][:, a]
+              - _tricubic(coef, t - step)[1][:, a]) / (2 * e)
         assert np.abs(jets[:, column] - fd).max() < 1e-6
 
 
@@ -465,3 +473,21 @@ def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
     other.signed_distance(p[:100])
     d_other, n_other = other.signed_distance(p)
     assert np.array_equal(d, d_other) and np.array_equal(n, n_other)
+
+
+def test_compiled_bounds_are_the_corner_lipschitz_bounds():
+    """The far field's compiled bounds are ``max_c (d_c - |p - c|)`` and ``min_c (d_c + |p -
+    c|)`` over the 8 corners c of the point's cell, written out here in NumPy; they bracket a
+    1-Lipschitz field sampled at the corners (the distance to a point)."""
+    rng = np.random.default_rng(4)
+    side = 1.6e-3
+    f = rng.random((500, 3)) * side
+    source = rng.normal(size=(500, 3)) * 3e-3
+    corners = np.array(list(np.ndindex(2, 2, 2))) * side
+    dc = np.linalg.norm(corners[None] - source[:, None], axis=2)  # (500, 8), 1-Lipschitz
+    lower, upper = lipschitz_bounds(dc, f, side)
+    reach = np.linalg.norm(f[:, None] - corners[None], axis=2)
+    assert np.abs(lower - (dc - reach).max(axis=1)).max() < 1e-15
+    assert np.abs(upper - (dc + reach).min(axis=1)).max() < 1e-15
+    truth = np.linalg.norm(f - source, axis=1)
+    assert (lower <= truth + 1e-15).all() and (truth <= upper + 1e-15).all()

@@ -1,0 +1,77 @@
+"""Compiled loops of :class:`~cosim.implant.distance_grid.DistanceGrid`'s queries (Numba).
+
+Each query of a CAD femur's distance grid evaluates thousands of points, each one a tricubic
+polynomial of 64 coefficients gathered from a random row, or 8 Lipschitz bounds: done in NumPy
+that is a dozen temporary arrays per step. These loops do the same arithmetic per point in one
+pass (compiled on first use, cached on disk beside the module).
+"""
+
+import numpy as np
+from numba import njit
+
+__all__ = ["lipschitz_bounds", "tricubic_rows"]
+
+
+@njit(cache=True, nogil=True)
+def tricubic_rows(coef, rows, t, unit=True):
+    """Value (n,) and gradient (n, 3) [per unit of t] of the tricubic polynomials
+    ``coef[rows]`` (each row ``Σ a_ijk x^i y^j z^k`` with a_ijk in column ``16 k + 4 j + i``)
+    at the (n, 3) offsets t = (x, y, z), by Horner's rule in z, then y, then x; with ``unit``
+    the gradient is normalised (a zero gradient stays zero)."""
+    n = rows.shape[0]
+    value = np.empty(n)
+    normal = np.empty((n, 3))
+    az = np.empty(16)
+    adz = np.empty(16)
+    for p in range(n):
+        c = coef[rows[p]]
+        x, y, z = t[p, 0], t[p, 1], t[p, 2]
+        for m in range(16):
+            az[m] = c[m] + z * (c[16 + m] + z * (c[32 + m] + z * c[48 + m]))
+            adz[m] = c[16 + m] + z * (2.0 * c[32 + m] + 3.0 * z * c[48 + m])
+        v = 0.0
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        for i in range(3, -1, -1):  # along x, highest power first
+            ayz = az[i] + y * (az[4 + i] + y * (az[8 + i] + y * az[12 + i]))
+            ady = az[4 + i] + y * (2.0 * az[8 + i] + 3.0 * y * az[12 + i])
+            adzy = adz[i] + y * (adz[4 + i] + y * (adz[8 + i] + y * adz[12 + i]))
+            if i > 0:
+                gx = gx * x + i * ayz
+            v = v * x + ayz
+            gy = gy * x + ady
+            gz = gz * x + adzy
+        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
+        value[p] = v
+        normal[p, 0] = gx / length
+        normal[p, 1] = gy / length
+        normal[p, 2] = gz / length
+    return value, normal
+
+
+@njit(cache=True, nogil=True)
+def lipschitz_bounds(corner_values, offsets, side):
+    """Lower and upper bounds ``max_c (d_c - |p - c|)`` and ``min_c (d_c + |p - c|)`` (n,) of a
+    1-Lipschitz distance from its (n, 8) values d_c at the corners c of each point's cell
+    (corner ``4 a + 2 b + c`` at (a, b, c) x ``side``), the points at (n, 3) offsets [m] from
+    their cells' lower corners."""
+    n = corner_values.shape[0]
+    lower = np.empty(n)
+    upper = np.empty(n)
+    for p in range(n):
+        lo = -np.inf
+        hi = np.inf
+        for k in range(8):
+            r2 = 0.0
+            for axis in range(3):
+                f = offsets[p, axis]
+                if (k >> (2 - axis)) & 1:
+                    f = side - f
+                r2 += f * f
+            r = np.sqrt(r2)
+            lo = max(lo, corner_values[p, k] - r)
+            hi = min(hi, corner_values[p, k] + r)
+        lower[p] = lo
+        upper[p] = hi
+    return lower, upper
