@@ -197,9 +197,10 @@ class ImplantConfig(_Section):
     distance_tolerance_m: float = Field(
         DEFAULT_TOLERANCE, gt=0,
         description="Interpolation error allowed across a kink (a facet edge) of the femoral "
-                    "component's distance grid (source: files) [m]. The default is fast; 2.5e-6 "
-                    "kept the JW and DM femurs within 5 um of the exact distance, at the cost "
-                    "of a slower first cycle (docs/implants.md, 'Accuracy of the distance grid').")
+                    "component's distance grid (source: files) [m]. The default keeps the JW "
+                    "and DM femurs within 5 um of the exact distance in the band; a larger one "
+                    "fills the grid faster in the first cycle and errs more (docs/implants.md, "
+                    "'Accuracy of the distance grid').")
     femoral_alignment: dict[str, float] = Field(
         default_factory=dict,
         description="Alignment error of the femoral component on its mount (seed 004 table 1), "

@@ -105,7 +105,7 @@ __all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
 
 KINK_ERROR = 3 / 16  # largest Catmull-Rom error across a kink of unit angle, unit spacing
 HERMITE_KINK_ERROR = 0.15  # the same of the sub-cells' Hermite interpolation (module docstring)
-DEFAULT_TOLERANCE = 45e-6  # [m]: max_normal_kink 0.6 at h = 0.4 mm (docs/implants.md)
+DEFAULT_TOLERANCE = 2.5e-6  # [m]: the JW and DM femurs within 5 µm in the band (docs/implants.md)
 MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp edge) is exact
 
 BLOCK = 4
@@ -133,7 +133,8 @@ _JET = np.array(list(np.ndindex(2, 2, 2)))  # a sub-node's 8 data: ∂^(a+b+c) /
 # were all beyond the band (checked per point); the points of 1, 2 and 6 get the bounds
 # first, then 1 the interpolation, 2 the sub-grid
 _UNKNOWN, _SMOOTH, _KINK, _SMOOTH_BAND, _KINK_BAND, _SMOOTH_NEAR, _FAR, _KINK_NEAR = range(8)
-_KINKS = (_KINK, _KINK_BAND, _KINK_NEAR)
+_KINKS = np.zeros(8, dtype=bool)  # per state: a kink cell
+_KINKS[[_KINK, _KINK_BAND, _KINK_NEAR]] = True
 _INTERPOLATE, _IN_KINK, _BOUND, _GENERAL = range(4)
 _PATH = np.array([_GENERAL, _BOUND, _BOUND, _INTERPOLATE, _IN_KINK, _INTERPOLATE, _BOUND,
                   _IN_KINK], dtype=np.int8)  # the query path of each cell state
@@ -398,7 +399,7 @@ class DistanceGrid:
         """(n,) whether each of the (n, 3) cells is a kink cell of the grid."""
         valid = self._in_grid(cell)
         state = self._cell_state.ravel()[np.where(valid, cell @ self._strides, 0)]
-        return valid & np.isin(state, _KINKS)
+        return valid & _KINKS[state]
 
     def _node_data(self, index: NDArray[np.int64], d: Array, normal: Array) -> Array:
         """(n, 8) Hermite data (``_JET`` order, per sub-spacing) of the sub-nodes at (n, 3)
@@ -430,7 +431,7 @@ class DistanceGrid:
         indices)."""
         state = self._cell_state.ravel()[flat]
         slot = self._slot.ravel()[flat] - 1
-        kink = np.isin(state, _KINKS)
+        kink = _KINKS[state]
         return np.where(kink, self._kink_cells[np.where(kink, slot, 0), 0], slot)
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]

@@ -20,7 +20,11 @@ def mesh_pair(tmp_path_factory):
     folder = tmp_path_factory.mktemp("stall")
     export_stl(parametric.femoral, folder / "femur.stl", element_size=1e-3)
     export_stl(parametric.insert, folder / "insert.stl")
-    loaded = load_implant(folder / "femur.stl", folder / "insert.stl", side=Side.RIGHT)
+    # the coarse grid (45 µm) these solver paths were measured on: with the default 2.5 µm the
+    # field follows the 1 mm facets, and the early rejection saves nothing on this cycle (503
+    # evaluations against 472 with every trial balanced)
+    loaded = load_implant(folder / "femur.stl", folder / "insert.stl", side=Side.RIGHT,
+                          grid_tolerance=45e-6)
     return Implant(loaded.femoral, parametric.insert, name="exported femur",
                    neutral_pose=parametric.neutral_pose)
 

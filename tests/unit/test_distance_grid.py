@@ -26,6 +26,7 @@ from cosim.implant.mesh_femur import MeshFemur
 from cosim.implant.proximity import MeshProximity
 
 TOL = 5e-6  # [m] the grid's accuracy target inside the band
+COARSE_TOL = 45e-6  # [m] a tolerance that leaves most cells of the 1 mm mesh smooth
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +156,7 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     rng = np.random.default_rng(4)
     v = femur.vertices
     p = v[rng.choice(len(v), 600)] + rng.uniform(-1e-3, 1e-3, (600, 3))
-    grid = DistanceGrid(femur, spacing=0.5e-3)
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     grid.signed_distance(p)  # fills and classifies the cells
     d, n = grid.signed_distance(p)
     g = (p - grid.origin) / grid.spacing
@@ -212,13 +213,12 @@ _CAD_FEMURS = {"JW": "kneeloads/JW/implant/Femoral Component.stl",
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(_CAD_FEMURS))
-@pytest.mark.parametrize("tolerance, bound", [(2.5e-6, TOL), (DEFAULT_TOLERANCE,
-                                                                 DEFAULT_TOLERANCE)])
+@pytest.mark.parametrize("tolerance, bound", [(DEFAULT_TOLERANCE, TOL), (45e-6, 45e-6)])
 def test_cad_femur_grid_within_its_tolerance_in_the_band(shared_file, name, tolerance, bound):
     """At random points within the band of the whole JW and DM femoral components (rims,
     flanges and the open DM patch's edge included), the grid is within ``bound`` of the
-    exact distance (the AABB tree's, itself checked against the brute force): 5 µm with
-    ``tolerance`` 2.5 µm, the default tolerance itself by default."""
+    exact distance (the AABB tree's, itself checked against the brute force): 5 µm with the
+    default tolerance, a coarse tolerance's own value with it."""
     from cosim.implant.loading import read_mesh
 
     v, f = read_mesh(shared_file(_CAD_FEMURS[name]), "m")
@@ -395,14 +395,14 @@ def test_promoted_cells_keep_the_general_paths_values(femur):
     every _SMOOTH_NEAR and _KINK_NEAR cell the box and coarse bounds decide none (the proof
     behind skipping them)."""
     p = _shell_points(femur, 3000, seed=11)
-    grid = DistanceGrid(femur, spacing=0.5e-3)
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     first, _ = grid.signed_distance(p)
     states = np.bincount(grid._cell_state.ravel(), minlength=8)
     assert states[_SMOOTH_NEAR] >= 50 and states[_FAR] >= 50 and states[_SMOOTH] >= 10
     assert states[_KINK_NEAR] >= 10
     again, _ = grid.signed_distance(p[::-1])
     assert np.array_equal(again[::-1], first)
-    fresh = DistanceGrid(femur, spacing=0.5e-3)
+    fresh = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     order = np.random.default_rng(12).permutation(len(p))
     d_fresh = np.empty(len(p))
     for chunk in np.array_split(order, 5):
