@@ -62,26 +62,30 @@ A kink cell is refined on a sub-grid of spacing h / SUB, one tricubic polynomial
 sub-cell: the Hermite interpolant (value, gradient and mixed derivatives at the 8 corners;
 cubic Hermite ``c = H (f(0), f'(0), f(1), f'(1))`` in each direction) of data held at the
 sub-nodes. A sub-node that only kink cells hold carries the exact distance and gradient (the
-exact normal; the mixed derivatives 0, those of a facet's plane); one on a face, edge or
-corner shared with any other cell carries the value, gradient and mixed derivatives of the
-grid's interpolant T there (continuous across cells: T is C1 and its mixed first derivatives
-``Σ w'(x) w'(y) w(z) D`` are continuous too). The Hermite interpolant on a face depends on its
-4 corners' data only, and reproduces T where they are T's (a bicubic on the face, its normal
-derivative too), so the refined field meets T, value and gradient, on every face where a kink
-cell meets a smooth one, and two kink cells share their face's sub-nodes: C1 across cells,
-sub-cells and their faces, no step a contact solver would meet as a force step. Across a kink
-of angle θ the Hermite interpolant errs by up to ``HERMITE_KINK_ERROR θ h / SUB`` (about
-0.147 θ per unit spacing along a grid line, 0.151 for a kink oblique to the grid, against
-the test below). A kink cell's 26 neighbours are classified before its sub-nodes are filled,
-so the values do not depend on the order of the queries. The sub-nodes lie on one global
+exact normal) with mixed derivatives 0 (exact where a face is the closest feature; over a
+vertex or an edge the field is spherical or cylindrical, an error of a fraction of a
+micrometre at the default tolerance); one on a face, edge or corner shared with any other cell
+carries the value, gradient and mixed derivatives of the grid's interpolant T there
+(continuous across cells: T is C1 and its mixed first derivatives ``Σ w'(x) w'(y) w(z) D`` are
+continuous too; taken from the lowest holding cell's polynomial). The Hermite interpolant on a
+face depends on its 4 corners' data only, and reproduces T where they are T's (a bicubic on the
+face, its normal derivative too), so the refined field meets T, value and gradient, on every
+face where a kink cell meets a smooth one, and two kink cells share their face's sub-nodes: C1
+across cells, sub-cells and their faces. Across a kink of angle θ the Hermite interpolant
+errs by up to ``HERMITE_KINK_ERROR θ h / SUB`` per unit of the sub-cells' kink test below
+(4/27 ≈ 0.148 along a grid line; up to about 0.178 for a kink plane oblique to the grid that
+just cuts off a corner). A kink cell's 26 neighbours are classified before its sub-nodes are
+filled, so the values do not depend on the order of the queries. The sub-nodes lie on one global
 lattice of spacing h / SUB, stored in pages of PAGE³ allocated when a sub-cell first needs one
 of them: neighbouring kink cells share the sub-nodes of their common faces, each evaluated
 once. The SUB³ sub-cells are classified as they are reached: a sub-cell is smooth when the
 exact normals at its 8 corners differ by at most ``max_sub_kink`` (Euclidean norm, along its
 12 edges; ``tolerance / (HERMITE_KINK_ERROR h / SUB)``, at most ``MAX_SUB_KINK``), and a query
 in one that fails (the kink itself, within about h / SUB, or the sign flip behind an open
-patch's rim) gets the exact distance. The field does step where such a sub-cell meets an
-interpolated one, by the interpolation error there (at most about the tolerance).
+patch's rim, sharp edges) gets the exact distance. The field does step where such a sub-cell
+meets an interpolated one, by the interpolation error there (at most about the tolerance; on
+the JW and DM femurs about 1-4 % of the points in the band lie in such sub-cells,
+docs/implants.md).
 
 Potential pitfalls: a faceted mesh has a kink at every edge (θ its dihedral angle), so a small
 ``tolerance`` refines most cells of a coarse mesh's band and the first queries there pay for
@@ -91,8 +95,9 @@ Beyond the band the value is a bound, not the distance. The first queries in a n
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
 sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 70 bytes per filled one, a
-smooth sub-cell 512 bytes;
-the arrays grow in place (their pages remapped, not copied).
+smooth sub-cell 512 bytes (at the default tolerance about 0.4 GB for one ISO 14243-1 cycle of the
+JW femur, growing by as much again in each epoch of a study whose worn insert sweeps new
+sub-cells: docs/implants.md); the arrays grow in place (their pages remapped, not copied).
 """
 
 import numpy as np
@@ -104,7 +109,7 @@ from cosim.implant.proximity import MeshProximity, closest_points_naive
 __all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
 
 KINK_ERROR = 3 / 16  # largest Catmull-Rom error across a kink of unit angle, unit spacing
-HERMITE_KINK_ERROR = 0.15  # the same of the sub-cells' Hermite interpolation (module docstring)
+HERMITE_KINK_ERROR = 0.18  # the same of the sub-cells' Hermite interpolation (module docstring)
 DEFAULT_TOLERANCE = 2.5e-6  # [m]: the JW and DM femurs within 5 µm in the band (docs/implants.md)
 MAX_SUB_KINK = 0.5  # a sub-cell whose normals turn more (a sign flip, a sharp edge) is exact
 
@@ -232,8 +237,8 @@ class DistanceGrid:
         # the sub-nodes (spacing h / SUB, one global lattice shared by all kink cells, filled
         # as sub-cells are classified): per page of PAGE³ of them, 1 + its row in _sub_index
         # (0 before its first sub-node is needed), there per sub-node 1 + its row in
-        # _sub_values and _sub_normals (0 before it is filled): the correction (exact - grid
-        # interpolant, or 0) and the exact normal (for the kink test)
+        # _sub_data and _sub_normals (0 before it is filled): its 8 Hermite data (_node_data)
+        # and the exact normal (for the kink test)
         # (two levels: per block of BLOCK³ cells 1 + its row in _page_table, there 1 + the
         # row in _sub_index of each of its _SPAN³ pages, so that only blocks holding sub-nodes
         # take memory)
@@ -420,7 +425,7 @@ class DistanceGrid:
         data[:, [4, 2, 1]] = normal * (self.spacing / SUB)
         b = np.flatnonzero(~exact)
         if len(b):
-            cell = np.where(self._in_grid(lo[b])[:, None], lo[b], hi[b])  # in the grid
+            cell = np.where(lo[b] >= 1, lo[b], hi[b])  # per axis: a cell in the grid
             rows = self._coef_rows(cell @ self._strides)
             jets = _tricubic_jets(self._coef[rows], index[b] / SUB - cell)
             data[b] = jets / float(SUB) ** _JET.sum(axis=1)  # per grid unit -> per sub-spacing
@@ -431,6 +436,7 @@ class DistanceGrid:
         indices)."""
         state = self._cell_state.ravel()[flat]
         slot = self._slot.ravel()[flat] - 1
+        assert (slot >= 0).all(), "a cell's polynomial is needed before it is classified"
         kink = _KINKS[state]
         return np.where(kink, self._kink_cells[np.where(kink, slot, 0), 0], slot)
 
@@ -481,7 +487,7 @@ class DistanceGrid:
 
     def _add_sub_grids(self, rows: NDArray[np.int64]) -> None:
         """Room for the sub-grids of the kink cells ``rows``, once their 26 neighbours are
-        classified (their states decide the corrections of the sub-nodes they share)."""
+        classified (their states decide which data the sub-nodes they share carry)."""
         corner = np.stack(np.unravel_index(self._kink_cells[rows, 1], tuple(self.shape)), 1)
         self._classify((corner[:, None, :] + _NEIGHBOURS[None]).reshape(-1, 3))
         end = self._n_sub + len(rows)
@@ -493,10 +499,8 @@ class DistanceGrid:
 
     def _in_kinks(self, p: Array, t: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
         """Signed distance and normal at (n, 3) points in kink cells (flat lower-corner
-        indices, (n, 3) offsets t in the cell): the grid's interpolant T plus the cubic
-        convolution of the correction on the cell's sub-grid (spacing h / SUB), one
-        polynomial per sub-cell, in sub-cells that pass the kink test, else the exact
-        distance."""
+        indices, (n, 3) offsets t in the cell): the Hermite polynomial of the point's sub-cell
+        (spacing h / SUB) where it passes the kink test, else the exact distance."""
         rows, t_sub, smooth = self._sub_rows(t, flat)
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))

@@ -2,8 +2,10 @@
 
 Each query of a CAD femur's distance grid evaluates thousands of points, each one a tricubic
 polynomial of 64 coefficients gathered from a random row, or 8 Lipschitz bounds: done in NumPy
-that is a dozen temporary arrays per step. These loops do the same arithmetic per point in one
-pass (compiled on first use, cached on disk beside the module).
+that is a dozen temporary arrays per step. These loops compute the same sums per point in one
+pass. They are compiled on first use (about a second); Numba caches the machine code beside
+the module, or in ``NUMBA_CACHE_DIR``, where it may write, and otherwise compiles once per
+process.
 """
 
 import numpy as np

@@ -258,8 +258,8 @@ def _path_of(grid, p):
 
 def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distance(patch):
     """Behind the rim of an open patch the signed distance flips sign, so the cells there are
-    kinks. A query in one is the grid's interpolant plus a correction on the cell's sub-grid
-    (spacing h / SUB) where the sub-cell passes the kink test, within 5 µm of the exact
+    kinks. A query in one is the Hermite interpolant of its sub-cell (spacing h / SUB) where
+    the sub-cell passes the kink test, within 5 µm of the exact
     distance over every face; in a sub-cell that fails it, it is the exact distance bit for
     bit (values and normals). The values do not depend on the order of the queries."""
     rng = np.random.default_rng(8)
@@ -314,6 +314,10 @@ def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
     assert inner.sum() >= 200
     assert np.abs(d[inner] - truth[inner]).max() < 1e-12
     assert np.abs(n[inner] - n_truth[inner]).max() < 1e-9
+    step = 1e-7 * n_truth[inner]  # the slope along the normal: |∇d| = 1, not only its direction
+    slope = (grid.signed_distance(q[inner] + step)[0]
+             - grid.signed_distance(q[inner] - step)[0]) / 2e-7
+    assert np.abs(slope - 1).max() < 1e-3
     boundary = kink & ~exact & ~held_by_kinks
     assert boundary.sum() >= 20
     g = (q[boundary] - grid.origin) / grid.spacing
@@ -326,10 +330,10 @@ def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
 
 def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     """Across every face where a kink cell meets a smooth one, at points 0.1 nm either side
-    of it all over the face (its edges and corners included, where the correction's stencil
-    reaches into the cells across the edge), the distance differs by no more than |∇d| times
-    the 0.2 nm apart, and the normal hardly turns: no step, which a contact solver would meet
-as a force step, and no kink in the field (sub-cells
+    of it all over the face (its edges and corners included, whose sub-nodes the cells across
+    them share), the distance differs by no more than |∇d| times the 0.2 nm apart (the step
+    less the normal's share of it), and the normal hardly turns: no step, which a contact
+    solver would meet as a force step, and no kink in the field (sub-cells
     evaluated exactly, at the rim's sign flip, left out: there the step is the sub-grid's
     interpolation error)."""
     grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=10e-6)
@@ -359,15 +363,17 @@ as a force step, and no kink in the field (sub-cells
                 keep = ~(_path_of(grid, inner)[2] | _path_of(grid, outer)[2])
                 if keep.sum() == 0:
                     continue
-                worst = max(worst, float(np.abs(d_in - d_out)[keep].max()))
+                # the step less the gradient's share over the 0.2 nm: ~1e-12 m for a C1 field
+                step = d_out - d_in - np.einsum("ij,ij->i", n_in, outer - inner)
+                worst = max(worst, float(np.abs(step)[keep].max()))
                 turn = max(turn, float(np.abs(n_in - n_out)[keep].max()))
                 faces += 1
                 points += int(keep.sum())
         if faces >= 40:
             break
     assert faces >= 40 and points >= 5000
-    assert worst < 1e-9  # |∇d| 2e-10 m at most with |∇d| ≈ 1; a step was 1e-7 to 7e-7 m
-    assert turn < 1e-4  # C1: the normal turns by the Hessian times 2e-10 m
+    assert worst < 2e-11  # measured 1.2e-12 (|∇d| is 1 only to about 1e-3); a step was 1e-7 m
+    assert turn < 5e-6  # C1: measured 3e-7; a kink of the field at a face turns it by 1e-4
 
 
 def _shell_points(proximity, n, seed):
@@ -452,6 +458,8 @@ def test_hermite_data_of_a_tricubic_give_it_back():
         fd = (_tricubic(coef, t + step)[1][:, a]
               - _tricubic(coef, t - step)[1][:, a]) / (2 * e)
         assert np.abs(jets[:, column] - fd).max() < 1e-6
+    parts = np.concatenate([_tricubic_jets(coef[i:i + 3], t[i:i + 3]) for i in range(0, 20, 3)])
+    assert np.array_equal(parts, jets)  # a shared sub-node's data do not depend on the batch
 
 
 def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
