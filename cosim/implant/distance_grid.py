@@ -58,34 +58,33 @@ The test takes the largest component of the second difference, which a kink obli
 grid shows smaller: along a cube diagonal the error per unit of the test is about 0.22 h
 instead of 3/16 h, so ``tolerance`` can be exceeded by up to about 18 % across such a kink.
 
-A kink cell is refined on a sub-grid of spacing h / SUB, one tricubic polynomial per
-sub-cell: the Hermite interpolant (value, gradient and mixed derivatives at the 8 corners;
-cubic Hermite ``c = H (f(0), f'(0), f(1), f'(1))`` in each direction) of data held at the
-sub-nodes. A sub-node that only kink cells hold carries the exact distance and gradient (the
-exact normal) with mixed derivatives 0 (exact where a face is the closest feature; over a
-vertex or an edge the field is spherical or cylindrical, an error of a fraction of a
-micrometre at the default tolerance); one on a face, edge or corner shared with any other cell
-carries the value, gradient and mixed derivatives of the grid's interpolant T there
-(continuous across cells: T is C1 and its mixed first derivatives ``Σ w'(x) w'(y) w(z) D`` are
-continuous too; taken from the lowest holding cell's polynomial). The Hermite interpolant on a
-face depends on its 4 corners' data only, and reproduces T where they are T's (a bicubic on the
-face, its normal derivative too), so the refined field meets T, value and gradient, on every
-face where a kink cell meets a smooth one, and two kink cells share their face's sub-nodes: C1
-across cells, sub-cells and their faces. Across a kink of angle θ the Hermite interpolant
-errs by up to ``HERMITE_KINK_ERROR θ h / SUB`` per unit of the sub-cells' kink test below
-(4/27 ≈ 0.148 along a grid line; up to about 0.178 for a kink plane oblique to the grid that
-just cuts off a corner). A kink cell's 26 neighbours are classified before its sub-nodes are
-filled, so the values do not depend on the order of the queries. The sub-nodes lie on one global
-lattice of spacing h / SUB, stored in pages of PAGE³ allocated when a sub-cell first needs one
-of them: neighbouring kink cells share the sub-nodes of their common faces, each evaluated
-once. The SUB³ sub-cells are classified as they are reached: a sub-cell is smooth when the
-exact normals at its 8 corners differ by at most ``max_sub_kink`` (Euclidean norm, along its
-12 edges; ``tolerance / (HERMITE_KINK_ERROR h / SUB)``, at most ``MAX_SUB_KINK``), and a query
-in one that fails (the kink itself, within about h / SUB, or the sign flip behind an open
-patch's rim, sharp edges) gets the exact distance. The field does step where such a sub-cell
-meets an interpolated one, by the interpolation error there (at most about the tolerance; on
-the JW and DM femurs about 1-4 % of the points in the band lie in such sub-cells,
-docs/implants.md).
+A kink cell is refined on a sub-grid of spacing h / SUB: in each sub-cell the field is the tricubic
+Hermite interpolant (value, gradient and mixed derivatives at the 8 corners; cubic Hermite in
+``(f(0), f'(0), f(1), f'(1))`` in each direction) of data held at the sub-nodes, evaluated from the
+8 corners' data (:func:`~cosim.implant.grid_kernels.hermite_corners`). A sub-node that only kink
+cells hold carries the exact distance and gradient (the exact normal) with mixed derivatives 0
+(exact where a face is the closest feature; over a vertex or an edge the field is spherical or
+cylindrical, an error of a fraction of a micrometre at the default tolerance); one on a face, edge
+or corner shared with any other cell carries the value, gradient and mixed derivatives of the grid's
+interpolant T there (continuous across cells: T is C1 and its mixed first derivatives ``Σ w'(x)
+w'(y) w(z) D`` are continuous too; taken from the lowest holding cell's polynomial). The Hermite
+interpolant on a face depends on its 4 corners' data only, and reproduces T where they are T's (a
+bicubic on the face, its normal derivative too), so the refined field meets T, value and gradient,
+on every face where a kink cell meets a smooth one, and two kink cells share their face's sub-nodes:
+C1 across cells, sub-cells and their faces. Across a kink of angle θ the Hermite interpolant errs by
+up to ``HERMITE_KINK_ERROR θ h / SUB`` per unit of the sub-cells' kink test below (4/27 ≈ 0.148
+along a grid line; up to about 0.178 for a kink plane oblique to the grid that just cuts off a
+corner). A kink cell's 26 neighbours are classified before its sub-nodes are filled, so the values
+do not depend on the order of the queries. The sub-nodes lie on one global lattice of spacing h /
+SUB, stored in pages of PAGE³ allocated when a sub-cell first needs one of them: neighbouring kink
+cells share the sub-nodes of their common faces, each evaluated once. The SUB³ sub-cells are
+classified as they are reached: a sub-cell is smooth when the exact normals at its 8 corners differ
+by at most ``max_sub_kink`` (Euclidean norm, along its 12 edges; ``tolerance / (HERMITE_KINK_ERROR h
+/ SUB)``, at most ``MAX_SUB_KINK``), and a query in one that fails (the kink itself, within about h
+/ SUB, or the sign flip behind an open patch's rim, sharp edges) gets the exact distance. The field
+does step where such a sub-cell meets an interpolated one, by the interpolation error there (at most
+about the tolerance; on the JW and DM femurs about 1-4 % of the points in the band lie in such
+sub-cells, docs/implants.md).
 
 Potential pitfalls: a faceted mesh has a kink at every edge (θ its dihedral angle), so a small
 ``tolerance`` refines most cells of a coarse mesh's band and the first queries there pay for
@@ -95,7 +94,7 @@ Beyond the band the value is a bound, not the distance. The first queries in a n
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
 sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 70 bytes per filled one, a
-smooth sub-cell 512 bytes (at the default tolerance about 0.4 GB for one ISO 14243-1 cycle of the
+smooth sub-cell 36 bytes (at the default tolerance about 0.4 GB for one ISO 14243-1 cycle of the
 JW femur, growing by as much again in each epoch of a study whose worn insert sweeps new
 sub-cells: docs/implants.md); the arrays grow in place (their pages remapped, not copied).
 """
@@ -103,7 +102,7 @@ sub-cells: docs/implants.md); the arrays grow in place (their pages remapped, no
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cosim.implant.grid_kernels import lipschitz_bounds, tricubic_rows
+from cosim.implant.grid_kernels import hermite_corners, lipschitz_bounds, tricubic_rows
 from cosim.implant.proximity import MeshProximity, closest_points_naive
 
 __all__ = ["DEFAULT_TOLERANCE", "DistanceGrid", "signed_distance_naive"]
@@ -128,9 +127,6 @@ _SUB_CELLS = np.array(list(np.ndindex(SUB, SUB, SUB)))  # a kink cell's sub-cell
 _NEIGHBOURS = np.array([o for o in np.ndindex(3, 3, 3) if o != (1, 1, 1)]) - 1
 _EDGES = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
                    if bin(a ^ b).count("1") == 1])  # the 12 edges of a cell, as _CORNERS pairs
-# cubic Hermite on [0, 1]: (f(0), f'(0), f(1), f'(1)) -> power-basis coefficients c_0 .. c_3
-_HERMITE = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-3.0, -2.0, 3.0, -1.0],
-                     [2.0, 1.0, -2.0, 1.0]])
 _JET = np.array(list(np.ndindex(2, 2, 2)))  # a sub-node's 8 data: ∂^(a+b+c) / ∂x^a ∂y^b ∂z^c
 # per cell: 0 not classified, 1 smooth, 2 kink, + 2 when its corners prove |d| <= band; 5 a
 # smooth cell none of whose points the bounds can put beyond the band (interpolated like 3), 7
@@ -169,18 +165,6 @@ def _tricubic_jets(coef: Array, t: Array) -> Array:
     jets = np.einsum("nkji,nai,nbj,nck->nabc", coef.reshape(-1, 4, 4, 4), basis(t[:, 0]),
                      basis(t[:, 1]), basis(t[:, 2]))
     return jets.reshape(-1, 8)
-
-
-def _hermite(data: Array) -> Array:
-    """(m, 64) power-basis coefficients (rows as in ``tricubic_rows``) of the tricubic Hermite
-    interpolants on the unit cube of (m, 8, 8) data: per corner (``_CORNERS`` order) its 8
-    derivatives (``_JET`` order, per unit of the cube's side): in each direction the cubic
-    ``Σ c_m t^m`` with ``c = _HERMITE (f(0), f'(0), f(1), f'(1))``."""
-    v = data.reshape(-1, 2, 2, 2, 2, 2, 2).transpose(0, 1, 4, 2, 5, 3, 6).reshape(-1, 4, 4, 4)
-    v = np.einsum("ia,najk->nijk", _HERMITE, v)
-    v = np.einsum("jb,nibk->nijk", _HERMITE, v)
-    v = np.einsum("kc,nijc->nijk", _HERMITE, v)
-    return v.transpose(0, 3, 2, 1).reshape(-1, 64)
 
 
 class DistanceGrid:
@@ -230,10 +214,13 @@ class DistanceGrid:
         self._kink_cells = np.empty((0, 3), dtype=np.int64)
         self._n_kink = 0
         # per sub-grid (its row; the kink cell's row in _sub_owner): per sub-cell 0 not
-        # classified, -1 a kink, else 1 + its row in _coef
+        # classified, -1 a kink, else 1 + its row in _sub_corners (its 8 corners' rows in
+        # _sub_data and _sub_normals)
         self._sub_owner = np.empty(0, dtype=np.int64)
         self._n_sub = 0
         self._sub_slot = np.empty((0, SUB**3), dtype=np.int32)
+        self._sub_corners = np.empty((0, 8), dtype=np.int32)
+        self._n_smooth_sub = 0
         # the sub-nodes (spacing h / SUB, one global lattice shared by all kink cells, filled
         # as sub-cells are classified): per page of PAGE³ of them, 1 + its row in _sub_index
         # (0 before its first sub-node is needed), there per sub-node 1 + its row in
@@ -443,9 +430,9 @@ class DistanceGrid:
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
                   ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
         """For (n, 3) points at offsets t in kink cells (flat lower-corner
-        indices): the ``_coef`` row of each one's sub-cell (classified here on first use), its
-        (n, 3) offset in that sub-cell, and whether the sub-cell is smooth (else the row is
-        meaningless and the point is evaluated exactly)."""
+        indices): the ``_sub_corners`` row of each one's sub-cell (classified here on first
+        use), its (n, 3) offset in that sub-cell, and whether the sub-cell is smooth (else the
+        row is meaningless and the point is evaluated exactly)."""
         u = t * SUB
         sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
         row = self._slot.ravel()[flat] - 1
@@ -499,14 +486,15 @@ class DistanceGrid:
 
     def _in_kinks(self, p: Array, t: Array, flat: NDArray[np.int64]) -> tuple[Array, Array]:
         """Signed distance and normal at (n, 3) points in kink cells (flat lower-corner
-        indices, (n, 3) offsets t in the cell): the Hermite polynomial of the point's sub-cell
+        indices, (n, 3) offsets t in the cell): the Hermite interpolant of the point's sub-cell
         (spacing h / SUB) where it passes the kink test, else the exact distance."""
         rows, t_sub, smooth = self._sub_rows(t, flat)
         d = np.empty(len(p))
         normal = np.empty((len(p), 3))
         s, e = np.flatnonzero(smooth), np.flatnonzero(~smooth)
         if len(s):
-            d[s], normal[s] = self._interpolate_rows(rows[s], t_sub[s])
+            d[s], normal[s] = hermite_corners(self._sub_data, self._sub_corners[rows[s]],
+                                              np.ascontiguousarray(t_sub[s]))
         if len(e):
             d[e], normal[e] = self.exact.signed_distance(p[e])
         return d, normal
@@ -515,7 +503,7 @@ class DistanceGrid:
         """Classify the sub-cells ``row * SUB³ + sub`` of sub-grids: fill their 8 corner
         sub-nodes (the exact normal and the data of :meth:`_node_data`: the same point always
         gets the same values), apply the kink test to the exact normals (the largest
-        difference along the 12 edges), and store the Hermite polynomials of the smooth
+        difference along the 12 edges), and store the corners' rows of the smooth
         ones."""
         row, sub = np.divmod(keys, SUB**3)
         corner = np.stack(np.unravel_index(self._kink_cells[self._sub_owner[row], 1],
@@ -540,7 +528,11 @@ class DistanceGrid:
         turn = nrm[:, _EDGES[:, 0]] - nrm[:, _EDGES[:, 1]]
         smooth = np.sqrt((turn * turn).sum(axis=2)).max(axis=1) <= self.max_sub_kink
         slot = np.full(len(keys), -1, dtype=np.int32)
-        slot[smooth] = self._append_coef(_hermite(self._sub_data[node[smooth]]))
+        end = self._n_smooth_sub + int(smooth.sum())
+        self._grow("_sub_corners", end, least=16384)
+        self._sub_corners[self._n_smooth_sub:end] = node[smooth]
+        slot[smooth] = np.arange(self._n_smooth_sub + 1, end + 1)
+        self._n_smooth_sub = end
         self._sub_slot.ravel()[keys] = slot
 
     def signed_distance(self, points: ArrayLike) -> tuple[Array, Array]:

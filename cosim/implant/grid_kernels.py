@@ -1,17 +1,17 @@
 """Compiled loops of :class:`~cosim.implant.distance_grid.DistanceGrid`'s queries (Numba).
 
 Each query of a CAD femur's distance grid evaluates thousands of points, each one a tricubic
-polynomial of 64 coefficients gathered from a random row, or 8 Lipschitz bounds: done in NumPy
-that is a dozen temporary arrays per step. These loops compute the same sums per point in one
-pass. They are compiled on first use (about a second); Numba caches the machine code beside
-the module, or in ``NUMBA_CACHE_DIR``, where it may write, and otherwise compiles once per
-process.
+polynomial of 64 coefficients gathered from a random row, a Hermite interpolant of 8 corners' data,
+or 8 Lipschitz bounds: done in NumPy that is a dozen temporary arrays per step. These loops compute
+the same sums per point in one pass. They are compiled on first use (about a second); Numba caches
+the machine code beside the module, or in ``NUMBA_CACHE_DIR``, where it may write, and otherwise
+compiles once per process.
 """
 
 import numpy as np
 from numba import njit
 
-__all__ = ["lipschitz_bounds", "tricubic_rows"]
+__all__ = ["hermite_corners", "hermite_points", "lipschitz_bounds", "tricubic_rows"]
 
 
 @njit(cache=True, nogil=True)
@@ -77,3 +77,87 @@ def lipschitz_bounds(corner_values, offsets, side):
         lower[p] = lo
         upper[p] = hi
     return lower, upper
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hermite_basis(u, value, slope):
+    """Cubic Hermite basis on [0, 1] of the data (f(0), f'(0), f(1), f'(1)) at u, and its
+    derivative, into ``value`` and ``slope`` (4,)."""
+    u2 = u * u
+    u3 = u2 * u
+    value[0] = 1.0 - 3.0 * u2 + 2.0 * u3
+    value[1] = u - 2.0 * u2 + u3
+    value[2] = 3.0 * u2 - 2.0 * u3
+    value[3] = u3 - u2
+    slope[0] = 6.0 * u2 - 6.0 * u
+    slope[1] = 1.0 - 4.0 * u + 3.0 * u2
+    slope[2] = 6.0 * u - 6.0 * u2
+    slope[3] = 3.0 * u2 - 2.0 * u
+
+
+@njit(cache=True, nogil=True)
+def _hermite_point(data, rows, u, basis):
+    """Value and gradient [per unit of u] at the offsets u (3,) of the tricubic Hermite
+    interpolant of the 8 corners' data ``data[rows[c]]`` (8,) each (corner c = 4 a + 2 b + c'
+    at (a, b, c'), jet 4 i + 2 j + k the derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k); ``basis``
+    (6, 4) scratch."""
+    for axis in range(3):
+        _hermite_basis(u[axis], basis[2 * axis], basis[2 * axis + 1])
+    v = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for c in range(8):
+        a, b, e = c >> 2, (c >> 1) & 1, c & 1
+        d = data[rows[c]]
+        for j in range(8):
+            i, k, m = j >> 2, (j >> 1) & 1, j & 1
+            x, dx = basis[0, 2 * a + i], basis[1, 2 * a + i]
+            y, dy = basis[2, 2 * b + k], basis[3, 2 * b + k]
+            z, dz = basis[4, 2 * e + m], basis[5, 2 * e + m]
+            w = d[j]
+            v += w * x * y * z
+            gx += w * dx * y * z
+            gy += w * x * dy * z
+            gz += w * x * y * dz
+    return v, gx, gy, gz
+
+
+@njit(cache=True, nogil=True)
+def hermite_points(data, u, unit=True):
+    """Value (n,) and gradient (n, 3) [per unit of u] of the tricubic Hermite interpolants of
+    (n, 8, 8) corner data (corners and jets as in :func:`hermite_corners`) at (n, 3) offsets
+    u in the unit cube; with ``unit`` the gradient is normalised."""
+    n = data.shape[0]
+    value = np.empty(n)
+    normal = np.empty((n, 3))
+    basis = np.empty((6, 4))
+    rows = np.arange(8)
+    for p in range(n):
+        v, gx, gy, gz = _hermite_point(data[p], rows, u[p], basis)
+        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
+        value[p] = v
+        normal[p, 0] = gx / length
+        normal[p, 1] = gy / length
+        normal[p, 2] = gz / length
+    return value, normal
+
+
+@njit(cache=True, nogil=True)
+def hermite_corners(sub_data, corners, u):
+    """Value (n,) and unit gradient (n, 3) at (n, 3) offsets u in their sub-cells of the
+    tricubic Hermite interpolants of the sub-cells' 8 corners: ``corners`` (n, 8) their rows
+    in ``sub_data`` (8 jets each; corner 4 a + 2 b + c at (a, b, c), jet 4 i + 2 j + k the
+    derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k per unit of the sub-cell)."""
+    n = u.shape[0]
+    value = np.empty(n)
+    normal = np.empty((n, 3))
+    basis = np.empty((6, 4))
+    for p in range(n):
+        v, gx, gy, gz = _hermite_point(sub_data, corners[p], u[p], basis)
+        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300)
+        value[p] = v
+        normal[p, 0] = gx / length
+        normal[p, 1] = gy / length
+        normal[p, 2] = gz / length
+    return value, normal

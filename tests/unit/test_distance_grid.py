@@ -17,11 +17,10 @@ from cosim.implant.distance_grid import (
     SUB,
     DistanceGrid,
     _catmull_rom,
-    _hermite,
     _tricubic_jets,
     signed_distance_naive,
 )
-from cosim.implant.grid_kernels import lipschitz_bounds, tricubic_rows
+from cosim.implant.grid_kernels import hermite_points, lipschitz_bounds, tricubic_rows
 from cosim.implant.mesh_femur import MeshFemur
 from cosim.implant.proximity import MeshProximity
 
@@ -438,14 +437,17 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
 def test_hermite_data_of_a_tricubic_give_it_back():
     """The jets of a tricubic polynomial at the 8 corners of its cell (value and mixed first
     derivatives, :func:`_tricubic_jets`) are the data of its tricubic Hermite interpolant
-    (:func:`_hermite`), which reproduces it: the same 64 coefficients; and the jets' first
-    derivatives are the gradient of :func:`_tricubic` (its mixed ones central differences of
-    it)."""
+    (:func:`~cosim.implant.grid_kernels.hermite_points`), which reproduces it: the same value
+    and gradient inside the cell; the jets' first derivatives are the gradient of the
+    polynomial, their mixed ones central differences of it."""
     rng = np.random.default_rng(3)
     coef = rng.normal(size=(20, 64))
     corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float)
     jets = _tricubic_jets(np.repeat(coef, 8, axis=0), np.tile(corners, (20, 1)))
-    assert np.abs(_hermite(jets.reshape(20, 8, 8)) - coef).max() < 1e-12
+    u = rng.random((20, 3))
+    value, grad = hermite_points(jets.reshape(20, 8, 8), u, False)
+    d, g = _tricubic(coef, u)
+    assert np.abs(value - d).max() < 1e-12 and np.abs(grad - g).max() < 1e-12
     t = rng.random((20, 3))
     jets = _tricubic_jets(coef, t)
     value, grad = _tricubic(coef, t)
