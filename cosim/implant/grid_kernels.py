@@ -99,27 +99,36 @@ def _hermite_basis(u, value, slope):
 def _hermite_point(data, rows, u, basis):
     """Value and gradient [per unit of u] at the offsets u (3,) of the tricubic Hermite
     interpolant of the 8 corners' data ``data[rows[c]]`` (8,) each (corner c = 4 a + 2 b + c'
-    at (a, b, c'), jet 4 i + 2 j + k the derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k); ``basis``
-    (6, 4) scratch."""
+    at (a, b, c'), jet 4 i + 2 j + k the derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k):
+    ``Σ H_x H_y H_z D`` over the (4, 4, 4) data D (index 2 corner + order per axis), summed in
+    z, then y, then x; ``basis`` (6, 4) scratch."""
     for axis in range(3):
         _hermite_basis(u[axis], basis[2 * axis], basis[2 * axis + 1])
     v = 0.0
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    for c in range(8):
-        a, b, e = c >> 2, (c >> 1) & 1, c & 1
-        d = data[rows[c]]
-        for j in range(8):
-            i, k, m = j >> 2, (j >> 1) & 1, j & 1
-            x, dx = basis[0, 2 * a + i], basis[1, 2 * a + i]
-            y, dy = basis[2, 2 * b + k], basis[3, 2 * b + k]
-            z, dz = basis[4, 2 * e + m], basis[5, 2 * e + m]
-            w = d[j]
-            v += w * x * y * z
-            gx += w * dx * y * z
-            gy += w * x * dy * z
-            gz += w * x * y * dz
+    for ix in range(4):
+        a, i = ix >> 1, ix & 1
+        b0 = 0.0  # Σ_y H_y Σ_z H_z D
+        by = 0.0  # Σ_y H_y' Σ_z H_z D
+        bz = 0.0  # Σ_y H_y Σ_z H_z' D
+        for iy in range(4):
+            b, j = iy >> 1, iy & 1
+            z0 = 0.0
+            dz = 0.0
+            for iz in range(4):
+                c, k = iz >> 1, iz & 1
+                w = data[rows[4 * a + 2 * b + c], 4 * i + 2 * j + k]
+                z0 += basis[4, iz] * w
+                dz += basis[5, iz] * w
+            b0 += basis[2, iy] * z0
+            by += basis[3, iy] * z0
+            bz += basis[2, iy] * dz
+        v += basis[0, ix] * b0
+        gx += basis[1, ix] * b0
+        gy += basis[0, ix] * by
+        gz += basis[0, ix] * bz
     return v, gx, gy, gz
 
 
