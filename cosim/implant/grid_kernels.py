@@ -11,7 +11,7 @@ compiles once per process.
 import numpy as np
 from numba import njit
 
-__all__ = ["hermite_corners", "hermite_points", "lipschitz_bounds", "tricubic_rows"]
+__all__ = ["hermite_corners", "lipschitz_bounds", "tricubic_rows"]
 
 
 @njit(cache=True, nogil=True)
@@ -44,12 +44,18 @@ def tricubic_rows(coef, rows, t, unit=True):
             v = v * x + ayz
             gy = gy * x + ady
             gz = gz * x + adzy
-        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
-        value[p] = v
-        normal[p, 0] = gx / length
-        normal[p, 1] = gy / length
-        normal[p, 2] = gz / length
+        _store(value, normal, p, v, gx, gy, gz, unit)
     return value, normal
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _store(value, normal, p, v, gx, gy, gz, unit):
+    """Point p's value and gradient (normalised with ``unit``; a zero gradient stays zero)."""
+    length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
+    value[p] = v
+    normal[p, 0] = gx / length
+    normal[p, 1] = gy / length
+    normal[p, 2] = gz / length
 
 
 @njit(cache=True, nogil=True)
@@ -133,40 +139,17 @@ def _hermite_point(data, rows, u, basis):
 
 
 @njit(cache=True, nogil=True)
-def hermite_points(data, u, unit=True):
-    """Value (n,) and gradient (n, 3) [per unit of u] of the tricubic Hermite interpolants of
-    (n, 8, 8) corner data (corners and jets as in :func:`hermite_corners`) at (n, 3) offsets
-    u in the unit cube; with ``unit`` the gradient is normalised."""
-    n = data.shape[0]
-    value = np.empty(n)
-    normal = np.empty((n, 3))
-    basis = np.empty((6, 4))
-    rows = np.arange(8)
-    for p in range(n):
-        v, gx, gy, gz = _hermite_point(data[p], rows, u[p], basis)
-        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
-        value[p] = v
-        normal[p, 0] = gx / length
-        normal[p, 1] = gy / length
-        normal[p, 2] = gz / length
-    return value, normal
-
-
-@njit(cache=True, nogil=True)
-def hermite_corners(sub_data, corners, u):
-    """Value (n,) and unit gradient (n, 3) at (n, 3) offsets u in their sub-cells of the
-    tricubic Hermite interpolants of the sub-cells' 8 corners: ``corners`` (n, 8) their rows
-    in ``sub_data`` (8 jets each; corner 4 a + 2 b + c at (a, b, c), jet 4 i + 2 j + k the
-    derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k per unit of the sub-cell)."""
+def hermite_corners(sub_data, corners, u, unit=True):
+    """Value (n,) and gradient (n, 3) [per unit of the sub-cell] at (n, 3) offsets u in their
+    sub-cells of the tricubic Hermite interpolants of the sub-cells' 8 corners: ``corners``
+    (n, 8) their rows in ``sub_data`` (8 jets each; corner 4 a + 2 b + c at (a, b, c), jet
+    4 i + 2 j + k the derivative ∂^(i+j+k) / ∂x^i ∂y^j ∂z^k per unit of the sub-cell); with
+    ``unit`` the gradient is normalised."""
     n = u.shape[0]
     value = np.empty(n)
     normal = np.empty((n, 3))
     basis = np.empty((6, 4))
     for p in range(n):
         v, gx, gy, gz = _hermite_point(sub_data, corners[p], u[p], basis)
-        length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300)
-        value[p] = v
-        normal[p, 0] = gx / length
-        normal[p, 1] = gy / length
-        normal[p, 2] = gz / length
+        _store(value, normal, p, v, gx, gy, gz, unit)
     return value, normal

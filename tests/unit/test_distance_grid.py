@@ -20,7 +20,7 @@ from cosim.implant.distance_grid import (
     _tricubic_jets,
     signed_distance_naive,
 )
-from cosim.implant.grid_kernels import hermite_points, lipschitz_bounds, tricubic_rows
+from cosim.implant.grid_kernels import hermite_corners, lipschitz_bounds, tricubic_rows
 from cosim.implant.mesh_femur import MeshFemur
 from cosim.implant.proximity import MeshProximity
 
@@ -437,7 +437,7 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
 def test_hermite_data_of_a_tricubic_give_it_back():
     """The jets of a tricubic polynomial at the 8 corners of its cell (value and mixed first
     derivatives, :func:`_tricubic_jets`) are the data of its tricubic Hermite interpolant
-    (:func:`~cosim.implant.grid_kernels.hermite_points`), which reproduces it: the same value
+    (:func:`~cosim.implant.grid_kernels.hermite_corners`), which reproduces it: the same value
     and gradient inside the cell; the jets' first derivatives are the gradient of the
     polynomial, their mixed ones central differences of it."""
     rng = np.random.default_rng(3)
@@ -445,7 +445,7 @@ def test_hermite_data_of_a_tricubic_give_it_back():
     corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float)
     jets = _tricubic_jets(np.repeat(coef, 8, axis=0), np.tile(corners, (20, 1)))
     u = rng.random((20, 3))
-    value, grad = hermite_points(jets.reshape(20, 8, 8), u, False)
+    value, grad = hermite_corners(jets, np.arange(160).reshape(20, 8), u, False)
     d, g = _tricubic(coef, u)
     assert np.abs(value - d).max() < 1e-12 and np.abs(grad - g).max() < 1e-12
     t = rng.random((20, 3))
