@@ -9,6 +9,7 @@ from cosim.implant.distance_grid import (
     _FAR,
     _KINK,
     _KINK_BAND,
+    _KINK_NEAR,
     _SMOOTH,
     _SMOOTH_BAND,
     _SMOOTH_NEAR,
@@ -16,14 +17,15 @@ from cosim.implant.distance_grid import (
     SUB,
     DistanceGrid,
     _catmull_rom,
-    _tricubic,
-    _tricubic_lattice,
+    _tricubic_jets,
     signed_distance_naive,
 )
+from cosim.implant.grid_kernels import hermite_corners, lipschitz_bounds, tricubic_rows
 from cosim.implant.mesh_femur import MeshFemur
 from cosim.implant.proximity import MeshProximity
 
 TOL = 5e-6  # [m] the grid's accuracy target inside the band
+COARSE_TOL = 45e-6  # [m] a tolerance that leaves most cells of the 1 mm mesh smooth
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +67,12 @@ def _cell_coefficients(v):
     coef = v
     for axis in (1, 2, 3):
         coef = _catmull_rom(coef, axis)
-    return np.ascontiguousarray(coef.transpose(0, 3, 2, 1).reshape(-1, 64).T)
+    return np.ascontiguousarray(coef.transpose(0, 3, 2, 1).reshape(-1, 64))
+
+
+def _tricubic(coef, t):
+    """Value and gradient of the (n, 64) polynomials at their (n, 3) offsets."""
+    return tricubic_rows(coef, np.arange(len(coef)), t, False)
 
 
 def test_cell_polynomial_is_the_cubic_convolution_and_reproduces_quadratics():
@@ -148,7 +155,7 @@ def test_classified_cells_take_the_short_paths_with_the_general_paths_values(fem
     rng = np.random.default_rng(4)
     v = femur.vertices
     p = v[rng.choice(len(v), 600)] + rng.uniform(-1e-3, 1e-3, (600, 3))
-    grid = DistanceGrid(femur, spacing=0.5e-3)
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     grid.signed_distance(p)  # fills and classifies the cells
     d, n = grid.signed_distance(p)
     g = (p - grid.origin) / grid.spacing
@@ -205,13 +212,12 @@ _CAD_FEMURS = {"JW": "kneeloads/JW/implant/Femoral Component.stl",
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(_CAD_FEMURS))
-@pytest.mark.parametrize("tolerance, bound", [(2.5e-6, TOL), (DEFAULT_TOLERANCE,
-                                                                 DEFAULT_TOLERANCE)])
+@pytest.mark.parametrize("tolerance, bound", [(DEFAULT_TOLERANCE, TOL), (45e-6, 45e-6)])
 def test_cad_femur_grid_within_its_tolerance_in_the_band(shared_file, name, tolerance, bound):
     """At random points within the band of the whole JW and DM femoral components (rims,
     flanges and the open DM patch's edge included), the grid is within ``bound`` of the
-    exact distance (the AABB tree's, itself checked against the brute force): 5 µm with
-    ``tolerance`` 2.5 µm, the default tolerance itself by default."""
+    exact distance (the AABB tree's, itself checked against the brute force): 5 µm with the
+    default tolerance, a coarse tolerance's own value with it."""
     from cosim.implant.loading import read_mesh
 
     v, f = read_mesh(shared_file(_CAD_FEMURS[name]), "m")
@@ -240,7 +246,7 @@ def _path_of(grid, p):
     cell = np.floor(g).astype(np.int64)
     flat = cell @ grid._strides
     state = grid._cell_state.ravel()[flat]
-    kink = (state == _KINK) | (state == _KINK_BAND)
+    kink = np.isin(state, (_KINK, _KINK_BAND, _KINK_NEAR))
     exact = np.zeros(len(p), dtype=bool)
     sub = np.minimum(np.floor((g - cell)[kink] * SUB).astype(np.int64), SUB - 1)
     sub_grid = grid._kink_cells[grid._slot.ravel()[flat[kink]] - 1, 2]
@@ -251,8 +257,8 @@ def _path_of(grid, p):
 
 def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distance(patch):
     """Behind the rim of an open patch the signed distance flips sign, so the cells there are
-    kinks. A query in one is the grid's interpolant plus a correction on the cell's sub-grid
-    (spacing h / SUB) where the sub-cell passes the kink test, within 5 µm of the exact
+    kinks. A query in one is the Hermite interpolant of its sub-cell (spacing h / SUB) where
+    the sub-cell passes the kink test, within 5 µm of the exact
     distance over every face; in a sub-cell that fails it, it is the exact distance bit for
     bit (values and normals). The values do not depend on the order of the queries."""
     rng = np.random.default_rng(8)
@@ -276,39 +282,57 @@ def test_kink_cells_behind_an_open_patch_use_their_sub_grid_or_the_exact_distanc
 
 
 def test_kink_cells_meet_the_exact_distance_at_their_sub_nodes(femur):
-    """At a sub-node that only kink cells hold, interpolant + correction is the exact distance
-    (to roundoff: the correction interpolates exact - T there); at one on a face shared with a
-    smooth cell, it is the smooth cell's interpolant (the correction vanishes)."""
-    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=2e-6)
+    """At a sub-node that only kink cells hold, the refined field is the exact distance and
+    its normal the exact normal (to roundoff: the Hermite interpolant takes the exact value
+    and gradient there); at one on a face shared with another cell, it is the grid's
+    interpolant T, value and normal (the kink cell's own polynomial)."""
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=6e-6)
     p = _near_points(femur, 300, 0.6e-3, seed=21)
     grid.signed_distance(p)
-    rows = np.flatnonzero((grid._sub_slot[:grid._n_sub] != 0).any(axis=1))[:40]
+    rows = np.flatnonzero((grid._sub_slot[:grid._n_sub] != 0).any(axis=1))
     corner = np.stack(np.unravel_index(grid._kink_cells[grid._sub_owner[rows], 1],
                                        tuple(grid.shape)), 1)
-    local = np.stack(np.meshgrid(*[np.arange(SUB)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    beside = grid._cell_state.ravel()[(corner[:, None] + np.vstack([np.eye(3, dtype=int),
+                                                                   -np.eye(3, dtype=int)]))
+                                      @ grid._strides]
+    smooth_beside = np.isin(beside, (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)).any(axis=1)
+    corner = np.concatenate([corner[smooth_beside][:30], corner[~smooth_beside][:10]])
+    local = np.stack(np.meshgrid(*[np.arange(SUB + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
     index = (corner[:, None, :] * SUB + local[None]).reshape(-1, 3)  # sub-nodes of those cells
     q = grid.origin + index * (grid.spacing / SUB)
+    d, n = grid.signed_distance(q)
     state, kink, exact = _path_of(grid, q)
-    d, _ = grid.signed_distance(q)
-    truth, _ = femur.signed_distance(q)
-    correction = grid._corrections(index, truth)
-    inner = kink & ~exact & (correction != 0)
+    truth, n_truth = femur.signed_distance(q)
+    held_by_kinks = np.ones(len(index), dtype=bool)  # every cell holding the sub-node a kink
+    for offset in np.ndindex(2, 2, 2):
+        on_face = index % SUB == 0
+        cell = index // SUB - np.where(on_face, offset, 0)
+        held = grid._cell_state.ravel()[cell @ grid._strides]
+        held_by_kinks &= np.isin(held, (_KINK, _KINK_BAND, _KINK_NEAR))
+    inner = kink & ~exact & held_by_kinks
     assert inner.sum() >= 200
     assert np.abs(d[inner] - truth[inner]).max() < 1e-12
-    boundary = kink & ~exact & (correction == 0) & np.any(index % SUB == 0, axis=1)
+    assert np.abs(n[inner] - n_truth[inner]).max() < 1e-9
+    step = 1e-7 * n_truth[inner]  # the slope along the normal: |∇d| = 1, not only its direction
+    slope = (grid.signed_distance(q[inner] + step)[0]
+             - grid.signed_distance(q[inner] - step)[0]) / 2e-7
+    assert np.abs(slope - 1).max() < 1e-3
+    boundary = kink & ~exact & ~held_by_kinks
     assert boundary.sum() >= 20
     g = (q[boundary] - grid.origin) / grid.spacing
     cell = np.floor(g).astype(np.int64)
     coarse_row = grid._kink_cells[grid._slot.ravel()[cell @ grid._strides] - 1, 0]
-    coarse, _ = grid._interpolate_rows(coarse_row, g - cell)  # the kink cell's own T
+    coarse, n_coarse = grid._interpolate_rows(coarse_row, g - cell)  # the kink cell's own T
     assert np.abs(d[boundary] - coarse).max() < 1e-12
+    assert np.abs(n[boundary] - n_coarse).max() < 1e-9
 
 
 def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     """Across every face where a kink cell meets a smooth one, at points 0.1 nm either side
-    of it all over the face (its edges and corners included, where the correction's stencil
-    reaches into the cells across the edge), the distance differs by no more than |∇d| times
-    the 0.2 nm apart: no step, which a contact solver would meet as a force step (sub-cells
+    of it all over the face (its edges and corners included, whose sub-nodes the cells across
+    them share), the distance differs by no more than |∇d| times the 0.2 nm apart (the step
+    less the normal's share of it), and the normal hardly turns: no step, which a contact
+    solver would meet as a force step, and no kink in the field (sub-cells
     evaluated exactly, at the rim's sign flip, left out: there the step is the sub-grid's
     interpolation error)."""
     grid = DistanceGrid(patch, spacing=0.5e-3, tolerance=10e-6)
@@ -319,7 +343,7 @@ def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
     corner = np.stack(np.unravel_index(kinks, tuple(grid.shape)), axis=1)
     smooth = (_SMOOTH, _SMOOTH_BAND, _SMOOTH_NEAR)
     along = np.r_[0.0, 0.004, 0.06, 0.125, 0.13, rng.random(6), 0.87, 0.875, 0.94, 0.996]
-    worst, faces, points = 0.0, 0, 0
+    worst, turn, faces, points = 0.0, 0.0, 0, 0
     for c in corner[rng.permutation(len(corner))]:
         for axis in range(3):
             for side in (0, 1):
@@ -333,18 +357,22 @@ def test_the_distance_is_continuous_where_kink_cells_meet_smooth_ones(patch):
                 on = grid.origin + (c + t) * grid.spacing
                 gap = np.eye(3)[axis] * 1e-10
                 inner, outer = on - gap * (1 if side else -1), on + gap * (1 if side else -1)
-                d_in, _ = grid.signed_distance(inner)
-                d_out, _ = grid.signed_distance(outer)
+                d_in, n_in = grid.signed_distance(inner)
+                d_out, n_out = grid.signed_distance(outer)
                 keep = ~(_path_of(grid, inner)[2] | _path_of(grid, outer)[2])
                 if keep.sum() == 0:
                     continue
-                worst = max(worst, float(np.abs(d_in - d_out)[keep].max()))
+                # the step less the gradient's share over the 0.2 nm: ~1e-12 m for a C1 field
+                step = d_out - d_in - np.einsum("ij,ij->i", n_in, outer - inner)
+                worst = max(worst, float(np.abs(step)[keep].max()))
+                turn = max(turn, float(np.abs(n_in - n_out)[keep].max()))
                 faces += 1
                 points += int(keep.sum())
         if faces >= 40:
             break
     assert faces >= 40 and points >= 5000
-    assert worst < 1e-9  # |∇d| 2e-10 m at most with |∇d| ≈ 1; a step was 1e-7 to 7e-7 m
+    assert worst < 2e-11  # measured 1.2e-12 (|∇d| is 1 only to about 1e-3); a step was 1e-7 m
+    assert turn < 5e-6  # C1: measured 3e-7; a kink of the field at a face turns it by 1e-4
 
 
 def _shell_points(proximity, n, seed):
@@ -366,24 +394,26 @@ def _cell_points(grid, flat, per_cell, rng):
 def test_promoted_cells_keep_the_general_paths_values(femur):
     """Near the band's edge, once the general path has seen a cell's points, a smooth cell
     that the bounds cannot put beyond the band becomes _SMOOTH_NEAR (interpolated with no
-    far-field test) and an unclassified cell all of whose points were beyond it _FAR (the
-    bounds alone). The values stay bit for bit those of a fresh grid's general path, and at
-    random points of every _SMOOTH_NEAR cell the box and coarse bounds decide none (the proof
+    far-field test), such a kink cell _KINK_NEAR (its sub-grid with no far-field test), and
+    an unclassified cell all of whose points were beyond it _FAR (the bounds alone). The
+    values stay bit for bit those of a fresh grid's general path, and at random points of
+    every _SMOOTH_NEAR and _KINK_NEAR cell the box and coarse bounds decide none (the proof
     behind skipping them)."""
     p = _shell_points(femur, 3000, seed=11)
-    grid = DistanceGrid(femur, spacing=0.5e-3)
+    grid = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     first, _ = grid.signed_distance(p)
-    states = np.bincount(grid._cell_state.ravel(), minlength=7)
+    states = np.bincount(grid._cell_state.ravel(), minlength=8)
     assert states[_SMOOTH_NEAR] >= 50 and states[_FAR] >= 50 and states[_SMOOTH] >= 10
+    assert states[_KINK_NEAR] >= 10
     again, _ = grid.signed_distance(p[::-1])
     assert np.array_equal(again[::-1], first)
-    fresh = DistanceGrid(femur, spacing=0.5e-3)
+    fresh = DistanceGrid(femur, spacing=0.5e-3, tolerance=COARSE_TOL)
     order = np.random.default_rng(12).permutation(len(p))
     d_fresh = np.empty(len(p))
     for chunk in np.array_split(order, 5):
         d_fresh[chunk] = fresh.signed_distance(p[chunk])[0]
     assert np.array_equal(d_fresh, first)
-    near = np.flatnonzero(grid._cell_state.ravel() == _SMOOTH_NEAR)
+    near = np.flatnonzero(np.isin(grid._cell_state.ravel(), (_SMOOTH_NEAR, _KINK_NEAR)))
     q = _cell_points(grid, near, 8, np.random.default_rng(13))
     _, _, decided = grid._bounds(q)
     assert not decided.any()
@@ -404,16 +434,34 @@ def test_a_wrong_far_guess_falls_back_to_the_general_path(femur):
 
 
 
-def test_sub_node_lattice_values_are_the_cell_polynomials_bit_for_bit():
-    """The grid's interpolant T evaluated at sub-nodes from its Horner steps in z and y shared
-    over each cell's sub-node lattice (offsets a / SUB) takes the same steps as the per-point
-    evaluation: the same values to the last bit (the corrections of shared sub-nodes must not
-    depend on how they are computed)."""
+def test_hermite_data_of_a_tricubic_give_it_back():
+    """The jets of a tricubic polynomial at the 8 corners of its cell (value and mixed first
+    derivatives, :func:`_tricubic_jets`) are the data of its tricubic Hermite interpolant
+    (:func:`~cosim.implant.grid_kernels.hermite_corners`), which reproduces it: the same value
+    and gradient inside the cell; the jets' first derivatives are the gradient of the
+    polynomial, their mixed ones central differences of it."""
     rng = np.random.default_rng(3)
-    coef = rng.normal(size=(20, 64)) * 1e-3
-    sub = np.column_stack([rng.integers(0, 20, 3000), rng.integers(0, SUB, (3000, 3))])
-    d, _ = _tricubic(np.ascontiguousarray(coef[sub[:, 0]].T), sub[:, 1:] / SUB)
-    assert np.array_equal(_tricubic_lattice(coef, sub), d)
+    coef = rng.normal(size=(20, 64))
+    corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float)
+    jets = _tricubic_jets(np.repeat(coef, 8, axis=0), np.tile(corners, (20, 1)))
+    u = rng.random((20, 3))
+    value, grad = hermite_corners(jets, np.arange(160).reshape(20, 8), u, False)
+    d, g = _tricubic(coef, u)
+    assert np.abs(value - d).max() < 1e-12 and np.abs(grad - g).max() < 1e-12
+    t = rng.random((20, 3))
+    jets = _tricubic_jets(coef, t)
+    value, grad = _tricubic(coef, t)
+    assert np.abs(jets[:, 0] - value).max() < 1e-12
+    assert np.abs(jets[:, [4, 2, 1]] - grad).max() < 1e-12
+    e = 1e-5
+    for column, (a, b) in ((6, (0, 1)), (5, (0, 2)), (3, (1, 2))):  # ∂xy, ∂xz, ∂yz
+        step = np.zeros(3)
+        step[b] = e
+        fd = (_tricubic(coef, t + step)[1][:, a]
+              - _tricubic(coef, t - step)[1][:, a]) / (2 * e)
+        assert np.abs(jets[:, column] - fd).max() < 1e-6
+    parts = np.concatenate([_tricubic_jets(coef[i:i + 3], t[i:i + 3]) for i in range(0, 20, 3)])
+    assert np.array_equal(parts, jets)  # a shared sub-node's data do not depend on the batch
 
 
 def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
@@ -435,3 +483,21 @@ def test_a_live_view_of_the_grids_storage_survives_its_growth(patch):
     other.signed_distance(p[:100])
     d_other, n_other = other.signed_distance(p)
     assert np.array_equal(d, d_other) and np.array_equal(n, n_other)
+
+
+def test_compiled_bounds_are_the_corner_lipschitz_bounds():
+    """The far field's compiled bounds are ``max_c (d_c - |p - c|)`` and ``min_c (d_c + |p -
+    c|)`` over the 8 corners c of the point's cell, written out here in NumPy; they bracket a
+    1-Lipschitz field sampled at the corners (the distance to a point)."""
+    rng = np.random.default_rng(4)
+    side = 1.6e-3
+    f = rng.random((500, 3)) * side
+    source = rng.normal(size=(500, 3)) * 3e-3
+    corners = np.array(list(np.ndindex(2, 2, 2))) * side
+    dc = np.linalg.norm(corners[None] - source[:, None], axis=2)  # (500, 8), 1-Lipschitz
+    lower, upper = lipschitz_bounds(dc, f, side)
+    reach = np.linalg.norm(f[:, None] - corners[None], axis=2)
+    assert np.abs(lower - (dc - reach).max(axis=1)).max() < 1e-15
+    assert np.abs(upper - (dc + reach).min(axis=1)).max() < 1e-15
+    truth = np.linalg.norm(f - source, axis=1)
+    assert (lower <= truth + 1e-15).all() and (truth <= upper + 1e-15).all()
