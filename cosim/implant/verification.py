@@ -258,6 +258,30 @@ def exported_pair_contact() -> list[CaseResult]:
     return rows
 
 
+def exported_femur_grid_distance() -> CaseResult:
+    """The parametric femur's 0.5 mm triangle mesh as a mesh femur with the distance grid
+    (h = 0.4 mm, the default tolerance): at 3000 points in the band (half within 0.1 mm of
+    the surface, half within 2 mm, on random faces) the grid is within 5 µm of the exact
+    point-triangle distance (issue #16's accuracy)."""
+    mesh = build_implant(DESIGNS["cr_conforming"], 1e-3).femoral.to_mesh(0.5e-3)
+    femur = MeshFemur(np.asarray(mesh.vertices), np.asarray(mesh.faces), grid_spacing=0.4e-3)
+    exact = femur.proximity
+    rng = np.random.default_rng(0)
+    n = 3000
+    weights = rng.dirichlet([1.0, 1.0, 1.0], n)
+    base = np.einsum("ij,ijk->ik", weights,
+                     exact.vertices[exact.faces[rng.integers(0, len(exact.faces), n)]])
+    _, normal = exact.signed_distance(base)
+    offset = np.concatenate([rng.uniform(-1e-4, 1e-4, n // 2), rng.uniform(-2e-3, 2e-3, n // 2)])
+    p = base + offset[:, None] * normal
+    d, _ = femur.signed_distance(p)
+    truth, _ = exact.signed_distance(p)
+    band = np.abs(truth) <= femur.grid.band
+    return check("mesh femur: grid distance in the band", "largest error [um]", 0.0,
+                 float(np.abs(d - truth)[band].max()) * 1e6, 5.0, scale=1.0)
+
+
 CASES = [slab_volume_area_thickness, parametric_min_thickness, parametric_radii,
          femoral_radii, area_convergence, mirror_symmetry, neutral_pose_contact,
-         fitted_flexion_axis, fitted_distal_arc_origin, exported_pair_contact]
+         fitted_flexion_axis, fitted_distal_arc_origin, exported_pair_contact,
+         exported_femur_grid_distance]
