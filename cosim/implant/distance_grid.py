@@ -94,9 +94,9 @@ Beyond the band the value is a bound, not the distance. The first queries in a n
 for the exact evaluation of its blocks. The coefficients take 512 bytes per classified cell
 (tens of MB for a gait cycle's sweep of a femur at h = 0.4 mm), a kink cell 2 kB (its
 sub-cells' slots) once queried, a page of sub-nodes 256 bytes and 70 bytes per filled one, a
-smooth sub-cell 36 bytes (at the default tolerance about 0.4 GB for one ISO 14243-1 cycle of the
-JW femur, growing by as much again in each epoch of a study whose worn insert sweeps new
-sub-cells: docs/implants.md); the arrays grow in place (their pages remapped, not copied).
+smooth sub-cell 32 bytes (at the default tolerance about 0.8 GB of arrays after one ISO 14243-1
+cycle of the JW femur, growing in each epoch of a study whose worn insert sweeps new sub-cells:
+docs/implants.md); the arrays grow in place (their pages remapped, not copied).
 """
 
 import numpy as np
