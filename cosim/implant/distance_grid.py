@@ -396,7 +396,7 @@ class DistanceGrid:
     def _node_data(self, index: NDArray[np.int64], d: Array, normal: Array) -> Array:
         """(n, 8) Hermite data (``_JET`` order, per sub-spacing) of the sub-nodes at (n, 3)
         sub-grid indices (spacing h / SUB) with exact distances d and normals: the exact
-        value and gradient (the normal; mixed derivatives 0, those of a facet's plane) where
+        value and gradient (the normal; mixed derivatives 0, exact in a face region) where
         every cell holding the sub-node (1 to 8) is a kink cell, else those of the grid's
         interpolant T (its lowest cell's polynomial; T's value, gradient and mixed derivatives
         are continuous across cells), so that the refined field meets T with its value and
@@ -429,10 +429,10 @@ class DistanceGrid:
 
     def _sub_rows(self, t: Array, flat: NDArray[np.int64]
                   ) -> tuple[NDArray[np.int64], Array, NDArray[np.bool_]]:
-        """For (n, 3) points at offsets t in kink cells (flat lower-corner
-        indices): the ``_sub_corners`` row of each one's sub-cell (classified here on first
-        use), its (n, 3) offset in that sub-cell, and whether the sub-cell is smooth (else the
-        row is meaningless and the point is evaluated exactly)."""
+        """For (n, 3) points at offsets t in kink cells (flat lower-corner indices): the
+        ``_sub_corners`` row of each one's sub-cell (classified here on first use), its (n, 3)
+        offset in that sub-cell, and whether the sub-cell is smooth (else the row is
+        meaningless and the point is evaluated exactly)."""
         u = t * SUB
         sub = np.minimum(np.floor(u).astype(np.int64), SUB - 1)
         row = self._slot.ravel()[flat] - 1
@@ -562,7 +562,7 @@ class DistanceGrid:
         if len(bound):
             d[bound], normal[bound], decided = self._bounds(p[bound])
             undecided = bound[~decided]
-            if len(undecided):  # as _general: interpolated in a smooth cell, corrected in a kink
+            if len(undecided):  # as _general: interpolated in a smooth cell, sub-grid in a kink
                 state = self._cell_state.ravel()[cells[undecided]]
                 interpolated[undecided[state == _SMOOTH]] = True
                 kink[undecided[state == _KINK]] = True
@@ -657,8 +657,9 @@ class DistanceGrid:
         state = self._cell_state.ravel()[cells]
         guess = cells[(state == _UNKNOWN) & (n_near == 0)]
         self._cell_state.ravel()[guess] = _FAR
-        kink = state[(state == _SMOOTH) | (state == _KINK)] == _KINK
-        cells = cells[(state == _SMOOTH) | (state == _KINK)]
+        classified = (state == _SMOOTH) | (state == _KINK)
+        kink = state[classified] == _KINK
+        cells = cells[classified]
         if len(cells) == 0:
             return
         n = np.stack(np.unravel_index(cells, tuple(self.shape)), axis=1)  # (m, 3) fine index

@@ -14,6 +14,16 @@ from numba import njit
 __all__ = ["hermite_corners", "lipschitz_bounds", "tricubic_rows"]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _store(value, normal, p, v, gx, gy, gz, unit):
+    """Point p's value and gradient (normalised with ``unit``; a zero gradient stays zero)."""
+    length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
+    value[p] = v
+    normal[p, 0] = gx / length
+    normal[p, 1] = gy / length
+    normal[p, 2] = gz / length
+
+
 @njit(cache=True, nogil=True)
 def tricubic_rows(coef, rows, t, unit=True):
     """Value (n,) and gradient (n, 3) [per unit of t] of the tricubic polynomials
@@ -46,16 +56,6 @@ def tricubic_rows(coef, rows, t, unit=True):
             gz = gz * x + adzy
         _store(value, normal, p, v, gx, gy, gz, unit)
     return value, normal
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _store(value, normal, p, v, gx, gy, gz, unit):
-    """Point p's value and gradient (normalised with ``unit``; a zero gradient stays zero)."""
-    length = max(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-300) if unit else 1.0
-    value[p] = v
-    normal[p, 0] = gx / length
-    normal[p, 1] = gy / length
-    normal[p, 2] = gz / length
 
 
 @njit(cache=True, nogil=True)
